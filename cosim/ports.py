@@ -1,0 +1,144 @@
+"""Ports: the declared interface of a component.
+
+A port has a name, a causality (input, output, parameter), a type (Real,
+Integer, Boolean), a unit string, a start value, optional min/max and a
+description. Units are compared as canonical strings: a mismatch is an error,
+never a silent conversion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+from .errors import ComponentError, ParameterError
+
+__all__ = ["Causality", "PortType", "Port", "inp", "out", "par", "canonical_unit", "check_value"]
+
+
+class Causality(str, Enum):
+    INPUT = "input"
+    OUTPUT = "output"
+    PARAMETER = "parameter"
+
+
+class PortType(str, Enum):
+    REAL = "Real"
+    INTEGER = "Integer"
+    BOOLEAN = "Boolean"
+
+
+# Spellings that mean the same unit. Kept small on purpose: units are strings
+# compared for identity, and this only removes cosmetic differences.
+_UNIT_ALIASES = {
+    "Nm": "N.m",
+    "N*m": "N.m",
+    "N m": "N.m",
+    "Nms/rad": "N.m.s/rad",
+    "N.m/rad": "N.m/rad",
+    "rad/s2": "rad/s2",
+    "rad/s^2": "rad/s2",
+    "m/s^2": "m/s2",
+    "kg*m2": "kg.m2",
+    "kg.m^2": "kg.m2",
+    "kg m^2": "kg.m2",
+    "-": "1",
+    "": "",
+}
+
+
+def canonical_unit(unit: str) -> str:
+    """The canonical spelling of a unit string (``Nm`` -> ``N.m``)."""
+    u = unit.strip()
+    return _UNIT_ALIASES.get(u, u)
+
+
+@dataclass(frozen=True)
+class Port:
+    """One declared variable of a component.
+
+    Parameters
+    ----------
+    name : str
+        Port name, unique in its component.
+    causality : Causality
+        ``input``, ``output`` or ``parameter``.
+    unit : str
+        Unit string (SI; ``1`` for dimensionless). Required.
+    start : float
+        Start value [unit].
+    description : str
+        One line saying what the port is.
+    min, max : float or None
+        Allowed range [unit]; checked when a parameter or input start is set.
+    type : PortType
+        ``Real`` (default), ``Integer`` or ``Boolean``.
+    """
+
+    name: str
+    causality: Causality
+    unit: str
+    start: float = 0.0
+    description: str = ""
+    min: float | None = None
+    max: float | None = None
+    type: PortType = PortType.REAL
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise ComponentError(f"port name {self.name!r} is not an identifier")
+        object.__setattr__(self, "causality", Causality(self.causality))
+        object.__setattr__(self, "type", PortType(self.type))
+        object.__setattr__(self, "unit", canonical_unit(self.unit))
+        if self.unit == "":
+            raise ComponentError(f"port {self.name}: a unit is required ('1' for dimensionless)")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ComponentError(f"port {self.name}: min {self.min} > max {self.max}")
+
+
+def inp(name: str, unit: str, start: float = 0.0, description: str = "", **kw) -> Port:
+    """Shorthand for an input port."""
+    return Port(name, Causality.INPUT, unit, start, description, **kw)
+
+
+def out(name: str, unit: str, start: float = 0.0, description: str = "", **kw) -> Port:
+    """Shorthand for an output port."""
+    return Port(name, Causality.OUTPUT, unit, start, description, **kw)
+
+
+def par(name: str, unit: str, start: float = 0.0, description: str = "", **kw) -> Port:
+    """Shorthand for a parameter."""
+    return Port(name, Causality.PARAMETER, unit, start, description, **kw)
+
+
+def check_value(owner: str, port: Port, value) -> float | int | bool:
+    """Check a value against a port's type and range; return it converted.
+
+    Raises
+    ------
+    ParameterError
+        Naming the component, the port, the value and the rule broken.
+    """
+    where = f"component {owner}: {port.causality.value} {port.name}"
+    if isinstance(value, str):
+        raise ParameterError(f"{where} = {value!r}: expected a number [{port.unit}]")
+    if port.type is PortType.BOOLEAN:
+        if value not in (0, 1, True, False):
+            raise ParameterError(f"{where} = {value!r}: expected a boolean")
+        return bool(value)
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{where} = {value!r}: expected a number [{port.unit}]") from exc
+    if math.isnan(v) or math.isinf(v):
+        raise ParameterError(f"{where} = {value!r}: not a finite number")
+    if port.type is PortType.INTEGER:
+        if v != int(v):
+            raise ParameterError(f"{where} = {value!r}: expected an integer")
+        v = int(v)
+    if port.min is not None and v < port.min:
+        raise ParameterError(f"{where} = {value!r} {port.unit} is below its minimum {port.min}")
+    if port.max is not None and v > port.max:
+        raise ParameterError(f"{where} = {value!r} {port.unit} is above its maximum {port.max}")
+    return v

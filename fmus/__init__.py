@@ -1,0 +1,1 @@
+"""The components we ship: each module wraps a pure core as a component."""

@@ -1,0 +1,184 @@
+"""Small components with closed-form behaviour, for the first scenarios and tests.
+
+They are also the model for writing a component: declare ``PORTS``, the
+period and the feedthrough on the class, build the core in ``_initialize``
+and advance it in ``_do_step``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+from cosim.component import Component
+from cosim.ports import inp, out, par
+
+__all__ = ["MassSpringDamper", "PDPositionController", "Gain", "Integrator"]
+
+
+class MassSpringDamper(Component):
+    """A mass on a spring and damper, driven by a force.
+
+    m x'' + c x' + k x = F, integrated exactly over each step with the force
+    held (zero-order hold of the input: the matrix exponential of the
+    augmented system), so the component is exact at any period.
+
+    Ports
+    -----
+    F : input [N]
+        Applied force.
+    x : output [m]
+        Position.
+    v : output [m/s]
+        Velocity.
+    mass : parameter [kg]
+    stiffness : parameter [N/m]
+    damping : parameter [N.s/m]
+    x0 : parameter [m]
+        Initial position.
+    v0 : parameter [m/s]
+        Initial velocity.
+    """
+
+    PORTS = (
+        inp("F", "N", 0.0, "applied force"),
+        out("x", "m", 0.0, "position"),
+        out("v", "m/s", 0.0, "velocity"),
+        par("mass", "kg", 1.0, "moving mass", min=1e-9),
+        par("stiffness", "N/m", 100.0, "spring stiffness", min=0.0),
+        par("damping", "N.s/m", 2.0, "viscous damping", min=0.0),
+        par("x0", "m", 0.0, "initial position"),
+        par("v0", "m/s", 0.0, "initial velocity"),
+    )
+    PERIOD_NS = 1_250_000
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        self._x = np.array([self.p["x0"], self.p["v0"]], dtype=float)
+        self._dt_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.y[0], self.y[1] = float(self._x[0]), float(self._x[1])
+
+    def _discrete(self, dt_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        m, k, c = self.p["mass"], self.p["stiffness"], self.p["damping"]
+        aug = np.zeros((3, 3))
+        aug[0, 1] = 1.0
+        aug[1, 0], aug[1, 1], aug[1, 2] = -k / m, -c / m, 1.0 / m
+        e = expm(aug * (dt_ns * 1e-9))
+        return e[:2, :2].copy(), e[:2, 2].copy()
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        ab = self._dt_cache.get(dt_ns)
+        if ab is None:
+            ab = self._dt_cache[dt_ns] = self._discrete(dt_ns)
+        a, b = ab
+        x = self._x
+        f = self.u[0]
+        x0 = a[0, 0] * x[0] + a[0, 1] * x[1] + b[0] * f
+        x1 = a[1, 0] * x[0] + a[1, 1] * x[1] + b[1] * f
+        x[0], x[1] = x0, x1
+        self.y[0], self.y[1] = float(x0), float(x1)
+
+    def _get_state(self):
+        return self._x.copy()
+
+    def _set_state(self, s) -> None:
+        self._x[:] = s
+
+
+class PDPositionController(Component):
+    """PD position control with a saturated force, F = kp (x_ref - x) - kd v.
+
+    Ports
+    -----
+    x_ref : input [m]
+        Position set point.
+    x : input [m]
+        Measured position.
+    v : input [m/s]
+        Measured velocity.
+    F : output [N]
+        Commanded force, clamped to +-F_max.
+    kp : parameter [N/m]
+    kd : parameter [N.s/m]
+    F_max : parameter [N]
+    """
+
+    PORTS = (
+        inp("x_ref", "m", 0.0, "position set point"),
+        inp("x", "m", 0.0, "measured position"),
+        inp("v", "m/s", 0.0, "measured velocity"),
+        out("F", "N", 0.0, "commanded force"),
+        par("kp", "N/m", 200.0, "proportional gain", min=0.0),
+        par("kd", "N.s/m", 20.0, "derivative gain", min=0.0),
+        par("F_max", "N", 100.0, "force limit", min=0.0),
+    )
+    PERIOD_NS = 12_500_000
+    FEEDTHROUGH = {"F": ("x_ref", "x", "v")}
+    CAN_SAVE_STATE = True
+
+    def _compute(self) -> None:
+        x_ref, x, v = self.u
+        f = self.p["kp"] * (x_ref - x) - self.p["kd"] * v
+        fmax = self.p["F_max"]
+        self.y[0] = max(-fmax, min(fmax, f))
+
+    def _initialize(self, start_ns: int) -> None:
+        self._compute()
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self._compute()
+
+
+class Gain(Component):
+    """y = k u, with direct feedthrough (for master tests and benchmarks).
+
+    Ports
+    -----
+    u : input [1]
+    y : output [1]
+    k : parameter [1]
+    """
+
+    PORTS = (
+        inp("u", "1", 0.0, "input signal"),
+        out("y", "1", 0.0, "k times the input"),
+        par("k", "1", 1.0, "gain"),
+    )
+    FEEDTHROUGH = {"y": ("u",)}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        self.y[0] = self.p["k"] * self.u[0]
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self.y[0] = self.p["k"] * self.u[0]
+
+
+class Integrator(Component):
+    """x' = k u with u held over the step (exact for ZOH input), y = x.
+
+    Ports
+    -----
+    u : input [1]
+    y : output [1]
+        The integral, no feedthrough.
+    k : parameter [1/s]
+    y0 : parameter [1]
+    """
+
+    PORTS = (
+        inp("u", "1", 0.0, "rate input"),
+        out("y", "1", 0.0, "integral"),
+        par("k", "1/s", 1.0, "integration gain"),
+        par("y0", "1", 0.0, "initial value"),
+    )
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        self.y[0] = float(self.p["y0"])
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self.y[0] = self.y[0] + self.p["k"] * self.u[0] * (dt_ns * 1e-9)
+
+    def _get_state(self):
+        return None
