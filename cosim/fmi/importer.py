@@ -1,0 +1,363 @@
+"""Foreign FMUs (FMI 2.0 and 3.0 co-simulation) as components, through fmpy.
+
+:class:`FMUComponent` reads the model description, exposes every input,
+output and parameter as a port (with its unit, start, min and max), and runs
+the FMU with batched get/set calls on value-reference arrays allocated once.
+Every FMI status is checked: ``discard``, ``error`` and ``fatal`` raise
+:class:`cosim.errors.FMUCallError` naming the FMU, the function and the time.
+
+The FMU is extracted into a private folder, entry by entry, refusing any
+entry whose path would land outside that folder (absolute paths, ``..``,
+symbolic links).
+
+Rules the FMU imposes on the master:
+
+* the communication period defaults to the FMU's ``DefaultExperiment``
+  step size; without one the scenario must give a period;
+* an FMU that cannot handle a variable communication step size is run at
+  one constant period, which must equal its default step when it has one.
+
+Variables without a unit get the unit ``1``; an output whose
+ModelStructure entry lists no dependencies attribute depends on every input
+(FMI 2.0 section 2.2.8).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import shutil
+import stat
+import tempfile
+import zipfile
+from pathlib import Path, PurePosixPath
+
+from ..component import Component
+from ..errors import FMUCallError, FMUError, ParameterError
+from ..ports import Causality, Port, PortType
+from ..timebase import seconds_to_ns
+
+__all__ = ["FMUComponent", "safe_extract", "sha256"]
+
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+_TYPES2 = {"Real": PortType.REAL, "Integer": PortType.INTEGER, "Boolean": PortType.BOOLEAN, "Enumeration": PortType.INTEGER}
+_TYPES3 = {"Float64": PortType.REAL, "Int32": PortType.INTEGER, "Boolean": PortType.BOOLEAN}
+
+
+def sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def safe_extract(fmu: Path, dest: Path) -> None:
+    """Extract ``fmu`` into ``dest``; refuse entries that would escape ``dest``."""
+    dest = dest.resolve()
+    try:
+        zf = zipfile.ZipFile(fmu)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise FMUError(f"FMU {fmu}: not a valid FMU (zip) file: {exc}") from exc
+    with zf:
+        for info in zf.infolist():
+            name = info.filename
+            pure = PurePosixPath(name.replace("\\", "/"))
+            mode = info.external_attr >> 16
+            if pure.is_absolute() or ".." in pure.parts or (len(name) > 1 and name[1] == ":"):
+                raise FMUError(f"FMU {fmu}: zip entry {name!r} points outside its extraction folder")
+            if stat.S_ISLNK(mode):
+                raise FMUError(f"FMU {fmu}: zip entry {name!r} is a symbolic link")
+            target = (dest / pure).resolve()
+            if target != dest and dest not in target.parents:
+                raise FMUError(f"FMU {fmu}: zip entry {name!r} points outside its extraction folder")
+        try:
+            zf.extractall(dest)
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise FMUError(f"FMU {fmu}: cannot extract: {exc}") from exc
+
+
+def _read_description(path: Path):
+    from fmpy import read_model_description
+
+    if not path.is_file():
+        raise FMUError(f"FMU {path}: file not found")
+    try:
+        return read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises several kinds for corrupt files
+        raise FMUError(f"FMU {path}: cannot read modelDescription.xml: {exc}") from exc
+
+
+class FMUComponent(Component):
+    """A co-simulation FMU (FMI 2.0 or 3.0) as a component.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    name : str, optional
+        Instance name (default: the model name).
+    period_ns : int, optional
+        Communication period [ns]; default the FMU's default step size.
+
+    Ports
+    -----
+    One per input, output and parameter variable of the FMU, with its unit.
+    """
+
+    CAN_SAVE_STATE = False
+
+    def __init__(self, path: str | Path, name: str | None = None, period_ns: int | None = None):
+        self.path = Path(path)
+        md = _read_description(self.path)
+        self.model_description = md
+        label = f"FMU {self.path}"
+        if md.coSimulation is None:
+            raise FMUError(f"{label}: model exchange only; a co-simulation FMU is required")
+        if md.fmiVersion not in ("2.0", "3.0"):
+            raise FMUError(f"{label}: FMI version {md.fmiVersion} is not supported (2.0 or 3.0)")
+        self.fmi3 = md.fmiVersion == "3.0"
+        types = _TYPES3 if self.fmi3 else _TYPES2
+        ports: list[Port] = []
+        self._vr: dict[str, int] = {}
+        skipped = []
+        for v in md.modelVariables:
+            if v.causality not in ("input", "output", "parameter"):
+                continue
+            if v.type not in types or (self.fmi3 and v.dimensions):
+                skipped.append(f"{v.name} ({v.type})")
+                continue
+            unit = v.unit or (v.declaredType.unit if v.declaredType is not None and getattr(v.declaredType, "unit", None) else None) or "1"
+            start = v.start
+            ptype = types[v.type]
+            if start is None or start == "":
+                start_val = 0.0 if ptype is PortType.REAL else 0
+            elif ptype is PortType.BOOLEAN:
+                start_val = str(start).lower() in ("true", "1")
+            else:
+                start_val = float(start) if ptype is PortType.REAL else int(float(start))
+            ports.append(
+                Port(
+                    name=v.name.replace(".", "_").replace("[", "_").replace("]", ""),
+                    causality=Causality(v.causality),
+                    unit=unit,
+                    start=start_val,
+                    description=v.description or "",
+                    min=float(v.min) if v.min not in (None, "") else None,
+                    max=float(v.max) if v.max not in (None, "") else None,
+                    type=ptype,
+                )
+            )
+            self._vr[ports[-1].name] = v.valueReference
+        self.skipped_variables = skipped
+        self.PORTS = tuple(ports)
+        # feedthrough from ModelStructure
+        inputs = [p.name for p in ports if p.causality is Causality.INPUT]
+        ft: dict[str, tuple[str, ...]] = {}
+        port_of_var = {}
+        for v in md.modelVariables:
+            pn = v.name.replace(".", "_").replace("[", "_").replace("]", "")
+            if pn in self._vr:
+                port_of_var[id(v)] = pn
+        for unknown in md.outputs:
+            pn = port_of_var.get(id(unknown.variable))
+            if pn is None:
+                continue
+            if unknown.dependencies is None:  # no attribute: depends on all inputs
+                ft[pn] = tuple(inputs)
+            else:
+                ft[pn] = tuple(port_of_var[id(d)] for d in unknown.dependencies if port_of_var.get(id(d)) in inputs)
+        self.FEEDTHROUGH = ft
+        cs = md.coSimulation
+        self.can_vary_step = bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)) if not self.fmi3 else True
+        default_step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
+        self.default_step_ns = seconds_to_ns(default_step, f"{label}: default step") if default_step else None
+        if period_ns is None:
+            if self.default_step_ns is None:
+                raise FMUError(f"{label}: no DefaultExperiment stepSize; give the component a period in the scenario")
+            period_ns = self.default_step_ns
+        if not self.can_vary_step and self.default_step_ns is not None and period_ns != self.default_step_ns:
+            raise FMUError(
+                f"{label}: cannot handle a variable communication step size and its default step is "
+                f"{self.default_step_ns} ns, but the period asked is {period_ns} ns"
+            )
+        self.checksum = sha256(self.path)
+        self._fmu = None
+        self._tmpdir: str | None = None
+        super().__init__(name or md.modelName, period_ns)
+
+    # --------------------------------------------------------------- helpers
+    def _status(self, function: str, status: int, t_ns: int) -> None:
+        if status > 1:
+            label = _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
+            raise FMUCallError(f"{self.name} ({self.path.name})", function, label, t_ns / 1e9)
+
+    def _call(self, function: str, fn, *args, t_ns: int = 0):
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            label = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else str(exc.status)
+            raise FMUCallError(f"{self.name} ({self.path.name})", exc.function, label, t_ns / 1e9) from exc
+        except OSError as exc:
+            raise FMUCallError(f"{self.name} ({self.path.name})", function, "fatal", t_ns / 1e9, str(exc)) from exc
+
+    def _groups(self, causality: Causality, values: list):
+        """Per type: (indices into values, vr array, value array)."""
+        ports = [p for p in self.PORTS if p.causality is causality]
+        groups = {}
+        for i, p in enumerate(ports):
+            groups.setdefault(p.type, []).append(i)
+        if self.fmi3:
+            ctype = {PortType.REAL: ctypes.c_double, PortType.INTEGER: ctypes.c_int32, PortType.BOOLEAN: ctypes.c_bool}
+        else:
+            ctype = {PortType.REAL: ctypes.c_double, PortType.INTEGER: ctypes.c_int, PortType.BOOLEAN: ctypes.c_int}
+        out = []
+        for typ, idx in groups.items():
+            vr = (ctypes.c_uint32 * len(idx))(*(self._vr[ports[i].name] for i in idx))
+            arr = (ctype[typ] * len(idx))()
+            out.append((typ, idx, vr, arr, len(idx)))
+        return out
+
+    # ----------------------------------------------------------------- hooks
+    def _initialize(self, start_ns: int) -> None:
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        md = self.model_description
+        self._tmpdir = tempfile.mkdtemp(prefix="cosim_fmu_")
+        safe_extract(self.path, Path(self._tmpdir))
+        cls = FMU3Slave if self.fmi3 else FMU2Slave
+        try:
+            fmu = cls(
+                guid=md.guid,
+                unzipDirectory=self._tmpdir,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=self.name,
+            )
+        except Exception as exc:
+            raise FMUError(f"FMU {self.path}: cannot load its binary: {exc}") from exc
+        self._fmu = fmu
+        t0 = start_ns / 1e9
+        stop = None
+        if self.fmi3:
+            self._call("fmi3InstantiateCoSimulation", fmu.instantiate)
+            self._set_knowns()
+            self._call("fmi3EnterInitializationMode", fmu.enterInitializationMode, None, t0, stop)
+            self._call("fmi3ExitInitializationMode", fmu.exitInitializationMode)
+            f = fmu._functions
+            self._set = {PortType.REAL: f["fmi3SetFloat64"], PortType.INTEGER: f["fmi3SetInt32"], PortType.BOOLEAN: f["fmi3SetBoolean"]}
+            self._get = {PortType.REAL: f["fmi3GetFloat64"], PortType.INTEGER: f["fmi3GetInt32"], PortType.BOOLEAN: f["fmi3GetBoolean"]}
+            self._step_fn = f["fmi3DoStep"]
+            self._flags = [ctypes.c_bool(False), ctypes.c_bool(False), ctypes.c_bool(False), ctypes.c_double(0.0)]
+            self._flag_refs = [ctypes.byref(x) for x in self._flags]
+        else:
+            self._call("fmi2Instantiate", fmu.instantiate)
+            self._call("fmi2SetupExperiment", fmu.setupExperiment, None, t0)
+            self._set_knowns()
+            self._call("fmi2EnterInitializationMode", fmu.enterInitializationMode)
+            self._call("fmi2ExitInitializationMode", fmu.exitInitializationMode)
+            f = fmu._functions
+            self._set = {PortType.REAL: f["fmi2SetReal"], PortType.INTEGER: f["fmi2SetInteger"], PortType.BOOLEAN: f["fmi2SetBoolean"]}
+            self._get = {PortType.REAL: f["fmi2GetReal"], PortType.INTEGER: f["fmi2GetInteger"], PortType.BOOLEAN: f["fmi2GetBoolean"]}
+            self._step_fn = f["fmi2DoStep"]
+        self._inst = fmu.component
+        self._in_groups = [(self._set[t], idx, vr, arr, n) for t, idx, vr, arr, n in self._groups(Causality.INPUT, self.u)]
+        self._out_groups = [(self._get[t], idx, vr, arr, n, t) for t, idx, vr, arr, n in self._groups(Causality.OUTPUT, self.y)]
+        # fast path: all inputs Real and all outputs Real
+        self._all_real = all(g[5] is PortType.REAL for g in self._out_groups) and all(
+            p.type is PortType.REAL for p in self.input_ports
+        )
+        self._read_outputs(start_ns)
+
+    def _set_knowns(self) -> None:
+        """Parameters and input start values, batched per type, before initialization."""
+        fmu = self._fmu
+        by_type: dict[PortType, tuple[list[int], list]] = {}
+        for p in self.PORTS:
+            if p.causality is Causality.OUTPUT:
+                continue
+            value = self.p[p.name] if p.causality is Causality.PARAMETER else self.u[self.input_index[p.name]]
+            vrs, vals = by_type.setdefault(p.type, ([], []))
+            vrs.append(self._vr[p.name])
+            vals.append(value)
+        setters = {PortType.REAL: ("setFloat64", "setReal"), PortType.INTEGER: ("setInt32", "setInteger"), PortType.BOOLEAN: ("setBoolean", "setBoolean")}
+        for typ, (vrs, vals) in by_type.items():
+            meth = setters[typ][0 if self.fmi3 else 1]
+            if typ is PortType.BOOLEAN:
+                vals = [bool(v) for v in vals]
+            elif typ is PortType.INTEGER:
+                vals = [int(v) for v in vals]
+            else:
+                vals = [float(v) for v in vals]
+            self._call(meth, getattr(fmu, meth), vrs, vals)
+
+    def _read_outputs(self, t_ns: int) -> None:
+        y = self.y
+        inst = self._inst
+        for get, idx, vr, arr, n, typ in self._out_groups:
+            st = get(inst, vr, n, arr, n) if self.fmi3 else get(inst, vr, n, arr)
+            if st > 1:
+                self._status("fmi3Get" if self.fmi3 else "fmi2Get", st, t_ns)
+            if typ is PortType.REAL:
+                for k, i in enumerate(idx):
+                    y[i] = arr[k]
+            elif typ is PortType.BOOLEAN:
+                for k, i in enumerate(idx):
+                    y[i] = bool(arr[k])
+            else:
+                for k, i in enumerate(idx):
+                    y[i] = int(arr[k])
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        inst = self._inst
+        u = self.u
+        fmi3 = self.fmi3
+        for setf, idx, vr, arr, n in self._in_groups:
+            for k, i in enumerate(idx):
+                arr[k] = u[i]
+            st = setf(inst, vr, n, arr, n) if fmi3 else setf(inst, vr, n, arr)
+            if st > 1:
+                self._status("fmi3Set" if fmi3 else "fmi2Set", st, t_ns)
+        if fmi3:
+            st = self._step_fn(inst, t_ns / 1e9, dt_ns / 1e9, True, *self._flag_refs)
+            if st > 1:
+                self._status("fmi3DoStep", st, t_ns)
+            if self._flags[1].value:
+                raise FMUCallError(f"{self.name} ({self.path.name})", "fmi3DoStep", "terminateSimulation", t_ns / 1e9)
+        else:
+            st = self._step_fn(inst, t_ns / 1e9, dt_ns / 1e9, 1)
+            if st > 1:
+                self._status("fmi2DoStep", st, t_ns)
+        self._read_outputs(t_ns + dt_ns)
+
+    def _terminate(self) -> None:
+        fmu = self._fmu
+        self._fmu = None
+        try:
+            if fmu is not None:
+                try:
+                    fmu.terminate()
+                except Exception:
+                    pass  # terminate after an error may itself fail; freeing matters more
+                try:
+                    fmu.freeInstance()
+                except Exception:
+                    pass
+                try:
+                    fmu.freeLibrary()
+                except Exception:
+                    pass
+        finally:
+            if self._tmpdir:
+                shutil.rmtree(self._tmpdir, ignore_errors=True)
+                self._tmpdir = None
+
+    def set(self, name, value) -> None:  # parameters of an FMU are checked like ours
+        try:
+            super().set(name, value)
+        except ParameterError as exc:
+            raise ParameterError(f"FMU {self.path.name}: {exc}") from exc
+

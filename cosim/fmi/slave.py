@@ -1,0 +1,95 @@
+"""The pythonfmu slave that runs one of our components inside an FMU.
+
+Every port of the component becomes an FMI 2.0 variable (value references
+in port order). Parameters are written straight into the component before
+initialization; inputs and outputs are the component's ``u`` and ``y``
+lists, so the FMU executes exactly the native code path: a native run and an
+exported-FMU run of the same scenario are bit-identical.
+"""
+
+from __future__ import annotations
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real
+
+from ..component import Component
+from ..ports import Causality, PortType
+
+__all__ = ["ComponentSlave"]
+
+_VAR = {PortType.REAL: Real, PortType.INTEGER: Integer, PortType.BOOLEAN: Boolean}
+
+
+class ComponentSlave(Fmi2Slave):
+    """Fmi2Slave around ``component_class`` (set by the generated FMU script)."""
+
+    component_class: type[Component]
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        cls = self.component_class
+        self.modelName = getattr(self, "fmu_model_name", cls.__name__)
+        self.description = (cls.__doc__ or cls.__name__).strip().splitlines()[0]
+        self.component = comp = cls(name=kwargs.get("instance_name") or cls.__name__)
+        self._start_time = 0.0
+        for port in comp.ports.values():
+            var_cls = _VAR[port.type]
+            if port.causality is Causality.PARAMETER:
+                var = var_cls(
+                    port.name,
+                    causality=Fmi2Causality.parameter,
+                    variability=Fmi2Variability.fixed,
+                    description=port.description,
+                    getter=self._param_getter(port.name),
+                    setter=self._param_setter(port.name),
+                )
+            elif port.causality is Causality.INPUT:
+                i = comp.input_index[port.name]
+                var = var_cls(
+                    port.name,
+                    causality=Fmi2Causality.input,
+                    variability=Fmi2Variability.continuous if port.type is PortType.REAL else Fmi2Variability.discrete,
+                    description=port.description,
+                    getter=self._list_getter(comp.u, i),
+                    setter=self._list_setter(comp.u, i),
+                )
+            else:
+                i = comp.output_index[port.name]
+                var = var_cls(
+                    port.name,
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.continuous if port.type is PortType.REAL else Fmi2Variability.discrete,
+                    description=port.description,
+                    getter=self._list_getter(comp.y, i),
+                )
+            self.register_variable(var, nested=False)
+
+    def _param_getter(self, name):
+        p = self.component.p
+        return lambda: p[name]
+
+    def _param_setter(self, name):
+        comp = self.component
+        return lambda v: comp.set(name, v)
+
+    @staticmethod
+    def _list_getter(lst, i):
+        return lambda: lst[i]
+
+    @staticmethod
+    def _list_setter(lst, i):
+        return lambda v: lst.__setitem__(i, v)
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = float(start_time or 0.0)
+
+    def exit_initialization_mode(self):
+        self.component.initialize(round(self._start_time * 1e9))
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        self.component.do_step(round(current_time * 1e9), round(step_size * 1e9))
+        return True
+
+    def terminate(self):
+        self.component.terminate()

@@ -1,0 +1,317 @@
+"""The multi-rate co-simulation master.
+
+Timing semantics (each sentence is pinned by a test in
+``tests/master/test_master_semantics.py``):
+
+1. Time is an integer count of nanoseconds. The base tick is the gcd of all
+   component periods; tick k is at ``t = k * base``. A component with period
+   P is due at every tick where ``t % P == 0`` and is then stepped from t to
+   t + P.
+2. At the start of each tick, before any component steps, the master takes a
+   snapshot of the outputs of every component that is due: the *held* value,
+   the component's output at the last step boundary at or before t.
+3. The components due at a tick are stepped one after another in the
+   stepping order (topological order of the feedthrough graph, ties broken by
+   the order of declaration).
+4. Before a component steps, each connected input is set:
+
+   * Gauss-Seidel (default), source of the same period: the source's current
+     output. If the source comes earlier in the order it has already stepped
+     at this tick and offers its output at t + P; otherwise its output at t.
+   * Between different periods (in either method): the held value. A slow
+     component's output at t_k is thus held (zero-order hold) for the fast
+     ones over [t_k, t_k + P_slow); a slow component sees a fast output as
+     sampled at its own step start t_k.
+   * Jacobi: every input sees the held value (outputs at t).
+
+   A stimulus is evaluated at the step start t [s]; fixed input values never
+   change.
+5. Within a step the inputs are held constant (zero-order hold); after the
+   step the component's outputs are those at t + P.
+6. A recorded row at time t holds each signal's held value: the output at the
+   last step boundary at or before t. The last row is at the stop time.
+7. After every step the outputs are checked: a NaN or Inf stops the run with
+   an error that names the component, the output, the time and the value.
+   Every row recorded before the failing tick is kept.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+from ..component import Component, Lifecycle
+from ..errors import CosimError, LifecycleError, StepError, SystemError_
+from ..timebase import base_tick
+from .system import System
+
+__all__ = ["Master", "RunInfo", "Sink"]
+
+GAUSS_SEIDEL = "gauss-seidel"
+JACOBI = "jacobi"
+METHODS = (GAUSS_SEIDEL, JACOBI)
+
+
+class Sink(Protocol):
+    """Where the master sends recorded rows."""
+
+    def open(self, names: list[str], units: list[str]) -> None: ...
+    def write(self, t_ns: int, values: list[float]) -> None: ...
+    def close(self) -> None: ...
+
+
+@dataclass
+class RunInfo:
+    """What a run did: status, where it stopped, how fast it ran."""
+
+    status: str = "not started"
+    stop_ns: int = 0
+    reached_ns: int = 0
+    wall_time_s: float = 0.0
+    steps: int = 0
+    error: str = ""
+    failed_component: str = ""
+    order: list[str] = field(default_factory=list)
+    base_tick_ns: int = 0
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time over wall time (above 1 is faster than real time)."""
+        return (self.reached_ns * 1e-9) / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+
+class Master:
+    """Steps a validated :class:`System` to a stop time.
+
+    Parameters
+    ----------
+    system : System
+        The components and their wiring.
+    method : str
+        ``"gauss-seidel"`` (default) or ``"jacobi"``.
+    record : list of str, optional
+        Signals ``component.port`` to record (outputs or inputs); default all
+        outputs.
+    record_interval_ns : int, optional
+        Time between recorded rows [ns]; a multiple of the base tick. Default:
+        the shortest period.
+    sink : Sink, optional
+        Receives the recorded rows (e.g. a CSV writer). Without one, rows are
+        kept in memory in :attr:`rows`.
+    progress : callable, optional
+        Called as ``progress(t_ns, stop_ns)`` about 100 times per run.
+    """
+
+    def __init__(
+        self,
+        system: System,
+        *,
+        method: str = GAUSS_SEIDEL,
+        record: list[str] | None = None,
+        record_interval_ns: int | None = None,
+        sink: Sink | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ):
+        if method not in METHODS:
+            raise SystemError_(f"{system.name}: unknown master method {method!r}; known: {', '.join(METHODS)}")
+        self.system = system
+        self.method = method
+        self.record = record
+        self.record_interval_ns = record_interval_ns
+        self.sink = sink
+        self.progress = progress
+        self.rows: list[tuple[int, list[float]]] = []
+        self.info = RunInfo()
+        self.record_names: list[str] = []
+        self._initialized = False
+
+    # ------------------------------------------------------------ building
+    def _compile(self, stop_ns: int) -> None:
+        sysm = self.system
+        order = sysm.validate(stop_ns)
+        comps = sysm.components
+        base = base_tick({n: c.period_ns for n, c in comps.items()})
+        self.base_ns = base
+        self.order = order
+        self.info.order = order
+        self.info.base_tick_ns = base
+        self.held: dict[str, list] = {n: list(c.y) for n, c in comps.items()}
+        hyper = sysm.hyperperiod_ns()
+        n_slots = hyper // base
+        incoming: dict[str, list[tuple]] = {n: [] for n in comps}
+        for c in sysm.connections:
+            src, dst = comps[c.src], comps[c.dst]
+            live = self.method == GAUSS_SEIDEL and src.period_ns == dst.period_ns
+            src_list = src.y if live else self.held[c.src]
+            incoming[c.dst].append((dst.u, dst.input_index[c.dst_port], src_list, src.output_index[c.src_port]))
+        stims: dict[str, list[tuple]] = {n: [] for n in comps}
+        for (cname, pname), fn in sysm.stimuli.items():
+            stims[cname].append((comps[cname].input_index[pname], fn))
+        self._slots: list[tuple[list, list]] = []
+        for s in range(n_slots):
+            t = s * base
+            due = [n for n in order if t % comps[n].period_ns == 0]
+            snaps = [(self.held[n], comps[n].y) for n in due]
+            steps = [
+                (n, comps[n], comps[n]._do_step, comps[n].period_ns, incoming[n], stims[n], comps[n].y)
+                for n in due
+            ]
+            self._slots.append((snaps, steps))
+        self._incoming = incoming
+        self._stims = stims
+        # recording
+        names = self.record
+        if names is None:
+            names = [f"{n}.{p.name}" for n in comps for p in comps[n].output_ports]
+        getters = []
+        units = []
+        for ref in names:
+            cname, _, pname = ref.partition(".")
+            comp = sysm.component(cname, f"record {ref}")
+            if pname in comp.output_index:
+                getters.append((self.held[cname], comp.output_index[pname]))
+            elif pname in comp.input_index:
+                getters.append((comp.u, comp.input_index[pname]))
+            else:
+                outs = ", ".join(p.name for p in comp.output_ports + comp.input_ports)
+                raise SystemError_(
+                    f"{sysm.name}: record {ref}: component {cname} has no input or output {pname!r}; it has: {outs}"
+                )
+            units.append(comp.ports[pname].unit)
+        self.record_names = list(names)
+        self.record_units = units
+        self._getters = getters
+        interval = self.record_interval_ns or min(c.period_ns for c in comps.values())
+        if interval % base:
+            raise SystemError_(
+                f"{sysm.name}: record interval {interval} ns is not a multiple of the base tick {base} ns"
+            )
+        self._rec_every = interval // base
+
+    def initialize(self, stop_ns: int) -> None:
+        """Validate the system, build the schedule and initialize every component at t=0."""
+        if stop_ns <= 0:
+            raise SystemError_(f"{self.system.name}: stop time {stop_ns} ns must be positive")
+        self.info.stop_ns = stop_ns
+        self._compile(stop_ns)
+        comps = self.system.components
+        for name in self.order:
+            comp = comps[name]
+            if comp.lifecycle is not Lifecycle.INSTANTIATED:
+                raise LifecycleError(f"component {name}: already {comp.lifecycle.value}; build a new one per run")
+            for du, di, sl, si in self._incoming[name]:
+                du[di] = sl[si]
+            for di, fn in self._stims[name]:
+                comp.u[di] = fn(0.0)
+            try:
+                comp.initialize(0)
+            except CosimError:
+                raise
+            except Exception as exc:
+                raise StepError(f"component {name}: initialize failed: {exc}") from exc
+            self.held[name][:] = comp.y
+            comp.check_outputs_finite()
+        self._initialized = True
+        self.info.status = "initialized"
+        if self.sink is not None:
+            self.sink.open(self.record_names, self.record_units)
+
+    # ------------------------------------------------------------- running
+    def _emit(self, t_ns: int) -> None:
+        values = [lst[i] for lst, i in self._getters]
+        if self.sink is not None:
+            self.sink.write(t_ns, values)
+        else:
+            self.rows.append((t_ns, values))
+
+    def run(self, stop_ns: int) -> RunInfo:
+        """Initialize (if not done), step to ``stop_ns`` and terminate every component.
+
+        Raises
+        ------
+        StepError
+            When a component fails or produces NaN/Inf; :attr:`info` says
+            where, and every row recorded before is kept.
+        """
+        if not self._initialized:
+            self.initialize(stop_ns)
+        info = self.info
+        base = self.base_ns
+        slots = self._slots
+        n_slots = len(slots)
+        rec_every = self._rec_every
+        n_ticks = stop_ns // base
+        progress = self.progress
+        prog_every = max(1, n_ticks // 100)
+        isfinite = math.isfinite
+        steps = 0
+        wall0 = _time.perf_counter()
+        info.status = "running"
+        k = 0
+        name = ""
+        try:
+            for k in range(n_ticks):
+                t = k * base
+                snaps, ops = slots[k % n_slots]
+                for h, y in snaps:
+                    h[:] = y
+                if k % rec_every == 0:
+                    self._emit(t)
+                for name, comp, do_step, dt, copies, stims, y in ops:
+                    for du, di, sl, si in copies:
+                        du[di] = sl[si]
+                    if stims:
+                        ts = t * 1e-9
+                        u = comp.u
+                        for di, fn in stims:
+                            u[di] = fn(ts)
+                    do_step(t, dt)
+                    comp.time_ns = t + dt
+                    if not isfinite(sum(y)):
+                        comp.check_outputs_finite()
+                steps += len(ops)
+                if progress is not None and k % prog_every == 0:
+                    progress(t, stop_ns)
+            t = n_ticks * base
+            for n, comp in self.system.components.items():
+                self.held[n][:] = comp.y
+            if n_ticks % rec_every == 0:
+                self._emit(t)
+            info.reached_ns = t
+            info.status = "completed"
+            if progress is not None:
+                progress(t, stop_ns)
+        except BaseException as exc:
+            info.reached_ns = k * base
+            info.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+            info.failed_component = name
+            msg = str(exc)
+            if isinstance(exc, CosimError):
+                info.error = msg
+                raise
+            if isinstance(exc, KeyboardInterrupt):
+                info.error = f"interrupted at t={k * base / 1e9:.9g} s"
+                raise
+            info.error = f"component {name}: step at t={k * base / 1e9:.9g} s failed: {type(exc).__name__}: {msg}"
+            raise StepError(info.error) from exc
+        finally:
+            info.steps = steps
+            info.wall_time_s = _time.perf_counter() - wall0
+            self.terminate()
+        return info
+
+    def terminate(self) -> None:
+        """Terminate every component (safe twice) and close the sink."""
+        errors = []
+        for comp in self.system.components.values():
+            try:
+                comp.terminate()
+            except Exception as exc:  # keep terminating the others
+                errors.append(f"{comp.name}: {exc}")
+        if self.sink is not None:
+            self.sink.close()
+            self.sink = None
+        if errors and self.info.status == "completed":
+            raise StepError("terminate failed: " + "; ".join(errors))
