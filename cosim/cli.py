@@ -1,0 +1,214 @@
+"""The ``cosim`` command line.
+
+Every error is printed as one line ``cosim: error: ...`` and the process
+exits with status 2 (1 for a run whose acceptance criteria failed); the
+traceback is shown only with ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time as _time
+import traceback
+from pathlib import Path
+
+from .errors import CosimError
+
+__all__ = ["main"]
+
+
+class Progress:
+    """A one-line progress bar on stderr (a few plain lines when not a terminal)."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label = label
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.t0 = _time.perf_counter()
+        self.last = -1
+
+    def __call__(self, t_ns: int, stop_ns: int) -> None:
+        frac = t_ns / stop_ns if stop_ns else 1.0
+        pct = int(frac * 100)
+        if self.tty:
+            if pct != self.last:
+                bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
+                el = _time.perf_counter() - self.t0
+                self.stream.write(f"\r{self.label} [{bar}] {pct:3d}%  t={t_ns / 1e9:8.3f} s  wall {el:6.1f} s")
+                if pct >= 100:
+                    self.stream.write("\n")
+                self.stream.flush()
+        elif pct // 25 != self.last // 25 or (pct == 100 and self.last != 100):
+            self.stream.write(f"{self.label}: {pct}% (t={t_ns / 1e9:.3f} s)\n")
+            self.stream.flush()
+        self.last = pct
+
+
+def _parse_set(items: list[str]) -> dict:
+    out = {}
+    for item in items or []:
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise CosimError(f"--set {item!r}: expected name=value")
+        import tomllib
+
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = value
+    return out
+
+
+def cmd_run(args) -> int:
+    from .scenario.runner import run_scenario
+
+    scn_path = Path(args.scenario)
+    out = Path(args.out) if args.out else Path("results") / scn_path.stem
+    prog = None if args.quiet else Progress(scn_path.stem)
+    result = run_scenario(
+        scn_path, out, fmu=args.fmu, progress=prog, overrides=_parse_set(args.set), variant=args.variant,
+        raise_on_error=False,
+    )
+    m = result.manifest
+    print(f"scenario   {m['scenario']}  ({m['file']})")
+    print(f"status     {m['status']}  reached {m['reached_time_s']:.6g} of {m['stop_time_s']:.6g} s")
+    rtf = m["real_time_factor"]
+    print(f"wall time  {m['wall_time_s']:.3f} s   real-time factor {rtf:.1f}x" if rtf else f"wall time  {m['wall_time_s']:.3f} s")
+    print(f"steps      {m['component_steps']} component steps, base tick {m['base_tick_ns']} ns, order {' -> '.join(m['stepping_order'])}")
+    if m.get("fmu_checksums"):
+        print(f"FMUs       {', '.join(m['fmu_checksums'])}")
+    verdicts = m.get("verdicts") or []
+    for v in verdicts:
+        print(f"  [{'PASS' if v['passed'] else 'FAIL'}] {v['criterion']}  ({v.get('detail', '')})")
+    if result.csv_path and result.csv_path.is_file():
+        print(f"results    {result.csv_path}  ({m['rows']} rows)")
+    print(f"manifest   {result.manifest_path}")
+    if result.manifest.get("report"):
+        print(f"report     {result.manifest['report']}")
+    if not result.ok:
+        print(f"cosim: error: {m['error']}", file=sys.stderr)
+        return 2
+    if verdicts and not all(v["passed"] for v in verdicts):
+        return 1
+    return 0
+
+
+def _print_ports(comp) -> None:
+    print(f"{'port':28s} {'causality':10s} {'type':8s} {'unit':10s} {'start':>10s} {'min':>8s} {'max':>8s}  description")
+    for p in comp.ports.values():
+        mn = "" if p.min is None else f"{p.min:g}"
+        mx = "" if p.max is None else f"{p.max:g}"
+        print(f"{p.name:28s} {p.causality.value:10s} {p.type.value:8s} {p.unit:10s} {p.start!s:>10s} {mn:>8s} {mx:>8s}  {p.description}")
+    if comp.FEEDTHROUGH:
+        ft = "; ".join(f"{o} <- {', '.join(d) or '-'}" for o, d in comp.FEEDTHROUGH.items() if d)
+        print(f"direct feedthrough: {ft or 'none'}")
+    print(f"period: {comp.period_ns} ns ({1e9 / comp.period_ns:g} Hz)")
+
+
+def cmd_info(args) -> int:
+    from .fmi.importer import FMUComponent
+    from .registry import is_fmu_spec, known_components, resolve_class
+
+    target = args.target
+    if target is None:
+        print("built-in components:")
+        for name, tgt in sorted(known_components().items()):
+            print(f"  {name:24s} {tgt}")
+        return 0
+    if is_fmu_spec(target):
+        comp = FMUComponent(target)
+        md = comp.model_description
+        print(f"FMU {target}: model {md.modelName}, FMI {md.fmiVersion}, co-simulation, sha256 {comp.checksum[:16]}")
+        _print_ports(comp)
+        return 0
+    if target.endswith(".toml"):
+        from .scenario.config import load_scenario
+        from .scenario.runner import build_system
+
+        scn = load_scenario(target)
+        system, _ = build_system(scn)
+        order = system.validate(scn.stop_ns)
+        print(f"scenario {target}: {scn.name}, stop {scn.stop_ns / 1e9:g} s, {scn.method}, order {' -> '.join(order)}")
+        for name, comp in system.components.items():
+            print(f"\n== {name} ({type(comp).__name__})")
+            _print_ports(comp)
+        print("\nconnections:")
+        for c in system.connections:
+            print(f"  {c}")
+        return 0
+    cls = resolve_class(target)
+    comp = cls(name=target)
+    print(f"component {target} ({cls.__module__}:{cls.__qualname__})")
+    _print_ports(comp)
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .fmi.export import export_component
+
+    for comp in args.component:
+        path = export_component(comp, args.out)
+        print(f"{comp}: {path} (fmpy validate: no problems)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="cosim", description="Co-simulation workbench for rehabilitation-robot control")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run one scenario")
+    r.add_argument("scenario")
+    r.add_argument("--out", help="results folder (default results/<scenario>)")
+    r.add_argument("--fmu", action="store_true", help="run every built-in component as its exported FMU")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value (dotted key)")
+    r.add_argument("--variant", help="a [variants.NAME] of the scenario")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+
+    i = sub.add_parser("info", help="list the ports of a component, FMU or scenario (no argument: built-ins)")
+    i.add_argument("target", nargs="?")
+    i.set_defaults(func=cmd_info)
+
+    e = sub.add_parser("export", help="export components as FMI 2.0 co-simulation FMUs")
+    e.add_argument("component", nargs="+")
+    e.add_argument("-o", "--out", default="build/fmus")
+    e.set_defaults(func=cmd_export)
+
+    _extra_commands(sub)
+    return p
+
+
+def _extra_commands(sub) -> None:
+    """Subcommands that live with their layers (validate, sweep, hil), when present."""
+    import importlib
+
+    for mod_name in ("cosim.scenario.validate_cli", "cosim.sweep.cli", "cosim.hil.cli"):
+        try:
+            mod = importlib.import_module(mod_name)
+        except ModuleNotFoundError as exc:
+            if exc.name == mod_name:
+                continue
+            raise
+        mod.add_parser(sub)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (CosimError, OSError) as exc:
+        if args.debug:
+            traceback.print_exc()
+        msg = str(exc).replace("\n", " ")
+        print(f"cosim: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

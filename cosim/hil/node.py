@@ -1,0 +1,284 @@
+"""A virtual MIT actuator node: the robot's drives, played by a plant behind the bus.
+
+:class:`VirtualMitNode` answers on a bus exactly like MIT-protocol drives for
+``N`` motor ids:
+
+* it replies to **every** frame addressed to one of its motor ids (commands
+  and special frames), with the joint's position, velocity and applied torque;
+* before *enter motor mode* and after *exit motor mode* it applies no torque
+  (it still replies); *set zero* shifts the reported position to 0;
+* the torque is the drive's impedance law ``kp (p_des - q) + kd (v_des - qd)
+  + tau_ff`` (Katz 2018 firmware, ``controller.cpp``), evaluated at every
+  plant substep and clamped to the model's torque range;
+* a joint whose last command is older than ``command_timeout_s`` falls back
+  to the zero command (no torque) until a new command arrives.
+
+The plant is pluggable: any object with ``step(tau, dt) -> (q, qd,
+tau_applied)`` over arrays of the node's joints (an Exudyn plant later; a
+damped rigid joint, :class:`DampedJointPlant`, in the tests). Time is the
+wall clock: before each reply the plant is advanced to "now" in substeps of at
+most ``max_substep_s``.
+
+:func:`run_virtual_mit_node` is the ``multiprocessing.Process`` target.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol, Sequence
+
+import can
+import numpy as np
+
+from ..errors import HILError
+from .bus import BusConfig, open_bus
+from .protocols.mit import decode_command, encode_reply, special_frame_kind
+from .protocols.mit_protocol import MitProtocol
+
+__all__ = ["JointPlant", "DampedJointPlant", "VirtualMitNode", "run_virtual_mit_node", "NodeStats"]
+
+
+class JointPlant(Protocol):
+    """What the node needs of a plant."""
+
+    def step(self, tau: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance by ``dt`` [s] under joint torques ``tau`` [N.m]; return ``(q [rad], qd [rad/s], tau_applied [N.m])``."""
+        ...
+
+
+@dataclass
+class DampedJointPlant:
+    """Independent rigid joints with viscous damping: ``I qdd = tau - b qd`` (semi-implicit Euler).
+
+    Parameters
+    ----------
+    n_joints : int
+        Number of joints.
+    inertia : float
+        Joint inertia [kg.m2].
+    damping : float
+        Viscous damping [N.m.s/rad].
+    q0 : float
+        Initial position [rad].
+    """
+
+    n_joints: int = 1
+    inertia: float = 0.05
+    damping: float = 0.5
+    q0: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.inertia <= 0 or self.damping < 0:
+            raise HILError(f"DampedJointPlant: inertia {self.inertia} must be > 0 and damping {self.damping} >= 0")
+        self.q = np.full(self.n_joints, float(self.q0))
+        self.qd = np.zeros(self.n_joints)
+
+    def step(self, tau: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if dt > 0.0:
+            self.qd = self.qd + dt * (tau - self.damping * self.qd) / self.inertia
+            self.q = self.q + dt * self.qd
+        return self.q, self.qd, np.asarray(tau, dtype=float)
+
+
+@dataclass
+class NodeStats:
+    """Counters of a node run."""
+
+    frames_received: int = 0
+    commands: int = 0
+    replies: int = 0
+    specials: int = 0
+    malformed: int = 0
+    timeouts: int = 0
+
+
+class VirtualMitNode:
+    """MIT drives for ``protocol.motor_ids`` over one bus.
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        The bus the node listens and replies on.
+    protocol : MitProtocol
+        Motor ids, models, master id and reply length.
+    plant : JointPlant
+        Plant of the node's joints (in ``protocol.motor_ids`` order).
+    command_timeout_s : float
+        A joint with no command for this long gets the zero command [s].
+    max_substep_s : float
+        Largest plant substep [s].
+    temperature_c : float
+        Temperature reported in 8-byte replies [degC].
+    clock : callable
+        Monotonic clock [s].
+    """
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        protocol: MitProtocol,
+        plant: JointPlant,
+        command_timeout_s: float = 0.05,
+        max_substep_s: float = 0.0005,
+        temperature_c: float = 30.0,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        if command_timeout_s <= 0 or max_substep_s <= 0:
+            raise HILError(f"virtual node: command_timeout_s {command_timeout_s} and max_substep_s {max_substep_s} must be > 0")
+        self.bus, self.protocol, self.plant = bus, protocol, plant
+        self.command_timeout_s = float(command_timeout_s)
+        self.max_substep_s = float(max_substep_s)
+        self.temperature_c = float(temperature_c)
+        self.clock = clock
+        n = protocol.n_joints
+        self.p_des = np.zeros(n)
+        self.v_des = np.zeros(n)
+        self.kp = np.zeros(n)
+        self.kd = np.zeros(n)
+        self.tau_ff = np.zeros(n)
+        self.enabled = np.zeros(n, dtype=bool)
+        self.timed_out = np.ones(n, dtype=bool)
+        self.zero_offset = np.zeros(n)
+        self.last_command_t = np.full(n, -np.inf)
+        q, qd, tau = plant.step(np.zeros(n), 0.0)
+        self.q, self.qd, self.tau_applied = np.array(q, float), np.array(qd, float), np.array(tau, float)
+        self.t = clock()
+        self.stats = NodeStats()
+        self.error_code = np.zeros(n, dtype=int)
+
+    # -------------------------------------------------------------- dynamics
+    def _torque(self) -> np.ndarray:
+        active = self.enabled & ~self.timed_out
+        tau = self.kp * (self.p_des - self.q) + self.kd * (self.v_des - self.qd) + self.tau_ff
+        tau = np.clip(tau, self.protocol.torque_min, self.protocol.torque_max)
+        return np.where(active, tau, 0.0)
+
+    def advance(self, now: float) -> None:
+        """Advance the plant to ``now`` [s] and apply command timeouts."""
+        stale = (now - self.last_command_t) > self.command_timeout_s
+        newly = stale & ~self.timed_out
+        if newly.any():
+            self.stats.timeouts += int(newly.sum())
+        self.timed_out = stale
+        dt_total = now - self.t
+        if dt_total <= 0.0:
+            return
+        n_sub = max(1, int(np.ceil(dt_total / self.max_substep_s)))
+        h = dt_total / n_sub
+        for _ in range(n_sub):
+            tau = self._torque()
+            q, qd, tau_applied = self.plant.step(tau, h)
+            self.q[:], self.qd[:], self.tau_applied[:] = q, qd, tau_applied
+        self.t = now
+
+    # ----------------------------------------------------------------- frames
+    def handle(self, msg: can.Message) -> bool:
+        """Process one frame; reply if it is for one of the node's motors. True if it replied."""
+        self.stats.frames_received += 1
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            return False
+        j = self.protocol.joint_of_motor.get(msg.arbitration_id)
+        if j is None:
+            return False
+        now = self.clock()
+        data = bytes(msg.data)
+        kind = special_frame_kind(data)
+        if kind is not None:
+            self.stats.specials += 1
+            self.advance(now)
+            if kind == "enter":
+                self.enabled[j] = True
+            elif kind == "exit":
+                self.enabled[j] = False
+            else:
+                self.zero_offset[j] = self.q[j]
+        elif len(data) == 8:
+            cmd = decode_command(self.protocol.models[j], data)
+            self.advance(now)  # the old command acted until now
+            self.p_des[j], self.v_des[j] = cmd.position + self.zero_offset[j], cmd.velocity
+            self.kp[j], self.kd[j], self.tau_ff[j] = cmd.kp, cmd.kd, cmd.torque
+            self.last_command_t[j] = now
+            self.timed_out[j] = False
+            self.stats.commands += 1
+        else:
+            self.stats.malformed += 1
+            self.advance(now)
+        self._reply(j)
+        return True
+
+    def _reply(self, j: int) -> None:
+        model = self.protocol.models[j]
+        q = self.q[j] - self.zero_offset[j]
+        tau = self._torque()[j]
+        if self.protocol.reply_bytes == 8:
+            payload = encode_reply(model, self.protocol.motor_ids[j], q, self.qd[j], tau, self.temperature_c, int(self.error_code[j]))
+        else:
+            payload = encode_reply(model, self.protocol.motor_ids[j], q, self.qd[j], tau)
+        self.bus.send(can.Message(arbitration_id=self.protocol.master_id, data=payload, is_extended_id=False))
+        self.stats.replies += 1
+
+    def run(self, should_stop: Callable[[], bool], duration_s: float | None = None, poll_s: float = 0.005) -> NodeStats:
+        """Serve until ``should_stop()`` or ``duration_s`` [s] elapses; return the counters."""
+        t_end = None if duration_s is None else self.clock() + duration_s
+        while not should_stop():
+            if t_end is not None and self.clock() >= t_end:
+                break
+            msg = self.bus.recv(timeout=poll_s)
+            if msg is None:
+                self.advance(self.clock())
+                continue
+            self.handle(msg)
+        return self.stats
+
+
+def run_virtual_mit_node(
+    bus_config: BusConfig,
+    protocol_options: dict[str, Any],
+    plant_factory: Callable[[], JointPlant],
+    stop_event: Any,
+    ready_event: Any = None,
+    stats_out: Any = None,
+    command_timeout_s: float = 0.05,
+    fault_config: dict[str, Any] | None = None,
+    duration_s: float | None = None,
+) -> None:
+    """``multiprocessing.Process`` target: open the bus, serve until ``stop_event`` is set.
+
+    Parameters
+    ----------
+    bus_config : BusConfig
+        The node's bus.
+    protocol_options : dict
+        Keyword arguments of :class:`MitProtocol` (``model``, ``motor_ids``, ...).
+    plant_factory : callable
+        Picklable zero-argument callable returning the plant (e.g.
+        ``functools.partial(DampedJointPlant, n_joints=2)``).
+    stop_event, ready_event : multiprocessing.Event
+        Stop request; set when the node listens.
+    stats_out : multiprocessing.Queue, optional
+        Receives the :class:`NodeStats` as a dict at the end.
+    command_timeout_s : float
+        See :class:`VirtualMitNode` [s].
+    fault_config : dict, optional
+        Faults injected on the node's own bus (:mod:`cosim.hil.faults`), e.g.
+        ``{"stop_after_s": 0.5}`` for a node that stops mid-run.
+    duration_s : float, optional
+        Serve at most this long [s].
+    """
+    from .faults import FaultInjectingBus
+
+    protocol = MitProtocol(**protocol_options)
+    bus = open_bus(bus_config)
+    if fault_config:
+        bus = FaultInjectingBus(bus, fault_config, node_of=protocol.node_of)
+    try:
+        node = VirtualMitNode(bus, protocol, plant_factory(), command_timeout_s=command_timeout_s)
+        time.sleep(0.05)  # let the hub finish the handshake before the first frame
+        if ready_event is not None:
+            ready_event.set()
+        stats = node.run(stop_event.is_set, duration_s=duration_s)
+        if stats_out is not None:
+            stats_out.put(dict(stats.__dict__))
+    finally:
+        bus.shutdown()

@@ -1,0 +1,329 @@
+"""Scenario files (TOML) -> typed, validated objects.
+
+A scenario file (top-level keys such as ``connections`` come before the
+first ``[table]`` header: a TOML rule)::
+
+    connections = ["plant.x -> pd.x", "pd.F -> plant.F"]
+
+    [scenario]
+    name = "msd-pd"
+    description = "mass-spring-damper under PD position control"
+    stop_time = 5.0            # [s]
+    method = "gauss-seidel"    # or "jacobi"
+    seed = 0
+
+    [components.plant]
+    type = "msd_plant"         # built-in name, path/to/model.fmu or module:Class
+    rate_hz = 800              # or period = 0.00125 [s]; default: the component's own
+    fmu = false                # run this one as an exported FMU (the --fmu flag does all)
+    [components.plant.parameters]
+    mass = 1.0                           # in the port's unit
+    stiffness = { value = 100, unit = "N/m" }
+    x0_mm = 10                           # edge unit as suffix: converted to m
+
+    [inputs]                   # fixed input values
+    "pd.x_ref" = 0.1
+
+    [[stimuli]]
+    target = "pd.x_ref"
+    kind = "step"              # constant, step, ramp, sine, table
+    time = 1.0
+    after = 0.1
+
+    [record]
+    signals = ["plant.x", "pd.F"]   # default: every output
+    interval = 0.00125              # [s]; default: the shortest period
+
+``[[criteria]]``, ``[variants.NAME]`` and ``[sweep]`` tables are read by the
+validation and sweep layers. Every other key is rejected with a message
+naming the file and the key. Dotted overrides (``components.pd.parameters.kp
+= 300``) are applied to the raw tables before validation; variants and
+``--set`` use them.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import ScenarioError
+from ..timebase import hz_to_period_ns, seconds_to_ns
+
+__all__ = ["Scenario", "ComponentSpec", "RecordSpec", "load_scenario", "parse_scenario", "apply_overrides", "EDGE_UNITS"]
+
+TOP_KEYS = {"scenario", "components", "connections", "inputs", "stimuli", "record", "criteria", "variants", "sweep", "hil", "report"}
+SCENARIO_KEYS = {"name", "description", "stop_time", "method", "seed", "paper"}
+COMPONENT_KEYS = {"type", "period", "rate_hz", "parameters", "fmu", "description"}
+RECORD_KEYS = {"signals", "interval", "format"}
+
+# Units accepted at the edges (scenario values), converted to the port's SI unit.
+EDGE_UNITS: dict[tuple[str, str], float] = {
+    ("deg", "rad"): math.pi / 180.0,
+    ("deg/s", "rad/s"): math.pi / 180.0,
+    ("deg/s2", "rad/s2"): math.pi / 180.0,
+    ("mm", "m"): 1e-3,
+    ("cm", "m"): 1e-2,
+    ("ms", "s"): 1e-3,
+    ("g", "kg"): 1e-3,
+    ("N.mm", "N.m"): 1e-3,
+}
+SUFFIX_UNITS = {"deg": "deg", "degs": "deg/s", "mm": "mm", "cm": "cm", "ms": "ms"}
+
+
+@dataclass(frozen=True)
+class ParamValue:
+    """A parameter value as written, with its unit when one was given."""
+
+    value: Any
+    unit: str | None = None
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    name: str
+    type: str
+    period_ns: int | None
+    parameters: dict[str, ParamValue]
+    fmu: bool = False
+
+
+@dataclass(frozen=True)
+class RecordSpec:
+    signals: tuple[str, ...] | None
+    interval_ns: int | None
+    format: str = "csv"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; ``raw`` keeps the resolved tables for the manifest."""
+
+    path: Path | None
+    name: str
+    description: str
+    stop_ns: int
+    method: str
+    seed: int
+    components: tuple[ComponentSpec, ...]
+    connections: tuple[tuple[str, str], ...]
+    inputs: dict[str, Any]
+    stimuli: tuple[tuple[str, dict], ...]
+    record: RecordSpec
+    criteria: tuple[dict, ...]
+    variants: dict[str, dict]
+    sweep: dict
+    raw: dict = field(repr=False)
+
+    @property
+    def label(self) -> str:
+        return str(self.path) if self.path else self.name
+
+
+def _where(src: str, key: str) -> str:
+    return f"scenario {src}: {key}" if key else f"scenario {src}"
+
+
+def _check_keys(table: Any, allowed: set[str], src: str, key: str) -> dict:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{_where(src, key)}: expected a table, got {type(table).__name__} {table!r}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ScenarioError(
+            f"{_where(src, key)}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}"
+        )
+    return table
+
+
+def _number(value: Any, src: str, key: str, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScenarioError(f"{_where(src, key)} = {value!r}: expected a finite number")
+    if positive and value <= 0:
+        raise ScenarioError(f"{_where(src, key)} = {value!r}: must be positive")
+    return value
+
+
+def apply_overrides(raw: dict, overrides: dict[str, Any], src: str = "") -> dict:
+    """A deep copy of ``raw`` with dotted keys set (``components.pd.parameters.kp``)."""
+    out = copy.deepcopy(raw)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        node = out
+        for part in parts[:-1]:
+            nxt = node.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise ScenarioError(f"{_where(src, dotted)}: cannot set inside {part!r}, which is not a table")
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None, variant: str | None = None) -> Scenario:
+    """Read, override and validate a scenario file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"scenario {path}: file not found")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario {path}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"scenario {path}: not a text file: {exc}") from exc
+    return parse_scenario(raw, path=path, overrides=overrides, variant=variant)
+
+
+def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any] | None = None, variant: str | None = None) -> Scenario:
+    src = str(path) if path else "<memory>"
+    _check_keys(raw, TOP_KEYS, src, "")
+    variants = raw.get("variants", {})
+    _check_keys(variants, set(variants) if isinstance(variants, dict) else set(), src, "variants")
+    if variant is not None:
+        if variant not in variants:
+            known = ", ".join(variants) or "(none)"
+            raise ScenarioError(f"{_where(src, 'variants')}: no variant {variant!r}; known: {known}")
+        var = variants[variant]
+        if not isinstance(var, dict):
+            raise ScenarioError(f"{_where(src, f'variants.{variant}')}: expected a table of dotted overrides")
+        raw = apply_overrides(raw, _flatten(var), src)
+    if overrides:
+        raw = apply_overrides(raw, overrides, src)
+    sc = _check_keys(raw.get("scenario", {}), SCENARIO_KEYS, src, "scenario")
+    if "stop_time" not in sc:
+        raise ScenarioError(f"{_where(src, 'scenario.stop_time')}: missing (the run's length in s)")
+    stop_time = _number(sc["stop_time"], src, "scenario.stop_time")
+    if stop_time <= 0:
+        raise ScenarioError(f"{_where(src, 'scenario.stop_time')} = {stop_time!r}: the stop time must be positive")
+    try:
+        stop_ns = seconds_to_ns(stop_time, "stop_time")
+    except Exception as exc:
+        raise ScenarioError(f"{_where(src, 'scenario.stop_time')}: {exc}") from exc
+    method = sc.get("method", "gauss-seidel")
+    if method not in ("gauss-seidel", "jacobi"):
+        raise ScenarioError(f"{_where(src, 'scenario.method')} = {method!r}: use gauss-seidel or jacobi")
+    seed = sc.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ScenarioError(f"{_where(src, 'scenario.seed')} = {seed!r}: expected a non-negative integer")
+
+    comps_raw = raw.get("components")
+    if not isinstance(comps_raw, dict) or not comps_raw:
+        raise ScenarioError(f"{_where(src, 'components')}: at least one component is required")
+    components = []
+    for cname, ctab in comps_raw.items():
+        key = f"components.{cname}"
+        if not cname.isidentifier():
+            raise ScenarioError(f"{_where(src, key)}: component name {cname!r} is not an identifier")
+        _check_keys(ctab, COMPONENT_KEYS, src, key)
+        ctype = ctab.get("type")
+        if not isinstance(ctype, str) or not ctype:
+            raise ScenarioError(f"{_where(src, key + '.type')}: missing (built-in name, .fmu path or module:Class)")
+        if ctype.lower().endswith(".fmu") and path is not None and not Path(ctype).is_absolute():
+            ctype = str((path.parent / ctype).resolve())
+        period_ns = None
+        if "period" in ctab and "rate_hz" in ctab:
+            raise ScenarioError(f"{_where(src, key)}: give period or rate_hz, not both")
+        try:
+            if "period" in ctab:
+                period_ns = seconds_to_ns(_number(ctab["period"], src, key + ".period", positive=True), f"{key}.period")
+            elif "rate_hz" in ctab:
+                period_ns = hz_to_period_ns(_number(ctab["rate_hz"], src, key + ".rate_hz", positive=True), f"{key}.rate_hz")
+        except ScenarioError:
+            raise
+        except Exception as exc:
+            raise ScenarioError(f"{_where(src, key)}: {exc}") from exc
+        params = {}
+        ptab = ctab.get("parameters", {})
+        if not isinstance(ptab, dict):
+            raise ScenarioError(f"{_where(src, key + '.parameters')}: expected a table")
+        for pname, pval in ptab.items():
+            pkey = f"{key}.parameters.{pname}"
+            if isinstance(pval, dict):
+                _check_keys(pval, {"value", "unit"}, src, pkey)
+                if "value" not in pval:
+                    raise ScenarioError(f"{_where(src, pkey)}: a table value needs 'value' (and 'unit')")
+                params[pname] = ParamValue(pval["value"], pval.get("unit"))
+            else:
+                base, _, suffix = pname.rpartition("_")
+                if base and suffix in SUFFIX_UNITS:
+                    params[base] = ParamValue(pval, SUFFIX_UNITS[suffix])
+                else:
+                    params[pname] = ParamValue(pval)
+        fmu = ctab.get("fmu", False)
+        if not isinstance(fmu, bool):
+            raise ScenarioError(f"{_where(src, key + '.fmu')} = {fmu!r}: expected true or false")
+        components.append(ComponentSpec(cname, ctype, period_ns, params, fmu))
+
+    conns = []
+    craw = raw.get("connections", [])
+    if not isinstance(craw, list):
+        raise ScenarioError(f"{_where(src, 'connections')}: expected a list of \"a.out -> b.in\" strings")
+    for i, c in enumerate(craw):
+        if not isinstance(c, str) or c.count("->") != 1:
+            raise ScenarioError(f"{_where(src, f'connections[{i}]')} = {c!r}: expected \"component.output -> component.input\"")
+        a, b = (s.strip() for s in c.split("->"))
+        conns.append((a, b))
+
+    inputs = raw.get("inputs", {})
+    if not isinstance(inputs, dict):
+        raise ScenarioError(f"{_where(src, 'inputs')}: expected a table of \"component.input\" = value")
+    inputs = _flatten(inputs)
+
+    stimuli = []
+    sraw = raw.get("stimuli", [])
+    if not isinstance(sraw, list):
+        raise ScenarioError(f"{_where(src, 'stimuli')}: expected an array of tables ([[stimuli]])")
+    for i, s in enumerate(sraw):
+        if not isinstance(s, dict) or "target" not in s or "kind" not in s:
+            raise ScenarioError(f"{_where(src, f'stimuli[{i}]')}: needs target = \"component.input\" and kind")
+        stimuli.append((s["target"], dict(s)))
+
+    rtab = _check_keys(raw.get("record", {}), RECORD_KEYS, src, "record")
+    signals = rtab.get("signals")
+    if signals is not None and (not isinstance(signals, list) or not all(isinstance(x, str) for x in signals)):
+        raise ScenarioError(f"{_where(src, 'record.signals')}: expected a list of \"component.port\" strings")
+    interval_ns = None
+    if "interval" in rtab:
+        interval_ns = seconds_to_ns(_number(rtab["interval"], src, "record.interval", positive=True), "record.interval")
+    fmt = rtab.get("format", "csv")
+    if fmt != "csv":
+        raise ScenarioError(f"{_where(src, 'record.format')} = {fmt!r}: only csv is supported")
+    record = RecordSpec(tuple(signals) if signals is not None else None, interval_ns, fmt)
+
+    criteria = raw.get("criteria", [])
+    if not isinstance(criteria, list) or not all(isinstance(c, dict) for c in criteria):
+        raise ScenarioError(f"{_where(src, 'criteria')}: expected an array of tables ([[criteria]])")
+    sweep = raw.get("sweep", {})
+    if not isinstance(sweep, dict):
+        raise ScenarioError(f"{_where(src, 'sweep')}: expected a table")
+
+    return Scenario(
+        path=path,
+        name=sc.get("name", path.stem if path else "scenario"),
+        description=sc.get("description", ""),
+        stop_ns=stop_ns,
+        method=method,
+        seed=seed,
+        components=tuple(components),
+        connections=tuple(conns),
+        inputs=inputs,
+        stimuli=tuple(stimuli),
+        record=record,
+        criteria=tuple(criteria),
+        variants=variants,
+        sweep=sweep,
+        raw=raw,
+    )
+
+
+def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (quoted dotted keys stay as they are)."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}.{k}" if prefix else k
+        if isinstance(v, dict) and not ({"value", "unit"} >= set(v) and "value" in v):
+            out.update(_flatten(v, key))
+        else:
+            out[key] = v
+    return out

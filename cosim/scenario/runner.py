@@ -1,0 +1,228 @@
+"""Build a system from a scenario and run it, with results and manifest on disk."""
+
+from __future__ import annotations
+
+import hashlib
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from ..component import Component
+from ..errors import CosimError, ParameterError, ScenarioError
+from ..fmi.importer import FMUComponent
+from ..master import Master, RunInfo, System
+from ..registry import is_fmu_spec, resolve_class
+from .config import EDGE_UNITS, Scenario, load_scenario
+from .recorder import CSVSink, MemorySink, package_versions, write_manifest
+from .stimuli import make_stimulus
+
+__all__ = ["build_system", "run_scenario", "RunResult", "exported_fmu"]
+
+ROOT = Path(__file__).resolve().parents[2]
+FMU_CACHE = ROOT / "build" / "fmus"
+
+
+def _source_digest() -> str:
+    h = hashlib.sha256()
+    for pkg in ("cosim", "controllers", "human_models", "fmus"):
+        for f in sorted((ROOT / pkg).rglob("*")):
+            if f.is_file() and f.suffix in (".py", ".urdf", ".dbc", ".eds", ".toml", ".csv"):
+                h.update(str(f.relative_to(ROOT)).encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+_digest_cache: dict[str, str] = {}
+
+
+def exported_fmu(cls: type[Component]) -> Path:
+    """The exported FMU of ``cls``, built once per source state (cached under build/fmus)."""
+    from ..fmi.export import _model_name, export_component
+
+    if "d" not in _digest_cache:
+        _digest_cache["d"] = _source_digest()
+    name, _ = _model_name(cls)
+    out = FMU_CACHE / _digest_cache["d"]
+    path = out / f"{name}.fmu"
+    if not path.is_file():
+        export_component(cls, out)
+    return path
+
+
+def _set_parameter(comp: Component, pname: str, pv, where: str) -> None:
+    if pname not in comp.ports:
+        known = ", ".join(p.name for p in comp.parameter_ports) or "(none)"
+        raise ScenarioError(f"{where}: component {comp.name} has no parameter {pname!r}; its parameters: {known}")
+    port = comp.ports[pname]
+    if port.causality.value != "parameter":
+        raise ScenarioError(f"{where}: {comp.name}.{pname} is an {port.causality.value}; set inputs under [inputs]")
+    value = pv.value
+    if pv.unit is not None and pv.unit != port.unit:
+        factor = EDGE_UNITS.get((pv.unit, port.unit))
+        if factor is None:
+            raise ScenarioError(f"{where}: {comp.name}.{pname}: unit {pv.unit} vs the port's {port.unit}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{where}: {comp.name}.{pname} = {value!r}: expected a number")
+        value = value * factor
+    try:
+        comp.set(pname, value)
+    except ParameterError as exc:
+        raise ParameterError(f"{where}: {exc}") from exc
+
+
+def build_system(scn: Scenario, fmu: bool = False) -> tuple[System, dict[str, str]]:
+    """Instantiate and wire the scenario's components.
+
+    Parameters
+    ----------
+    scn : Scenario
+    fmu : bool
+        Run every native component as its exported FMU.
+
+    Returns
+    -------
+    (System, dict)
+        The system and the SHA-256 of every FMU used, by component name.
+    """
+    label = f"scenario {scn.label}"
+    system = System(label)
+    checksums: dict[str, str] = {}
+    for spec in scn.components:
+        where = f"{label}: components.{spec.name}"
+        try:
+            if is_fmu_spec(spec.type):
+                comp = FMUComponent(spec.type, name=spec.name, period_ns=spec.period_ns)
+                checksums[spec.name] = comp.checksum
+            else:
+                cls = resolve_class(spec.type, what=f"{where}.type")
+                if fmu or spec.fmu:
+                    comp = FMUComponent(exported_fmu(cls), name=spec.name, period_ns=spec.period_ns)
+                    checksums[spec.name] = comp.checksum
+                else:
+                    comp = cls(name=spec.name, period_ns=spec.period_ns)
+        except ScenarioError as exc:
+            raise ScenarioError(str(exc)) from exc
+        except CosimError as exc:
+            raise type(exc)(f"{where}: {exc}") if not hasattr(exc, "function") else exc
+        for pname, pv in spec.parameters.items():
+            _set_parameter(comp, pname, pv, label)
+        if "seed" in comp.ports and "seed" not in spec.parameters:
+            comp.set("seed", scn.seed)
+        system.add(comp)
+    for a, b in scn.connections:
+        system.connect(a, b)
+    for ref, value in scn.inputs.items():
+        try:
+            system.set_input(ref, value)
+        except ParameterError as exc:
+            raise ParameterError(f"{label}: inputs.{ref}: {exc}") from exc
+    for i, (target, spec) in enumerate(scn.stimuli):
+        system.stimulate(target, make_stimulus(spec, f"{label}: stimuli[{i}] on {target}"))
+    return system, checksums
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    info: RunInfo
+    out_dir: Path | None
+    csv_path: Path | None
+    manifest_path: Path | None
+    manifest: dict[str, Any]
+    data: dict | None = field(default=None, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.info.status == "completed"
+
+
+def run_scenario(
+    scenario: Scenario | str | Path,
+    out_dir: str | Path | None = None,
+    *,
+    fmu: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    overrides: dict[str, Any] | None = None,
+    variant: str | None = None,
+    raise_on_error: bool = True,
+) -> RunResult:
+    """Run a scenario; write ``results.csv`` and ``manifest.json`` into ``out_dir``.
+
+    Without ``out_dir`` the rows are kept in memory (``RunResult.data``).
+    A failed run keeps every row up to the failure, its manifest says where
+    and why, and the error is raised after both are on disk.
+    """
+    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, overrides, variant)
+    out = Path(out_dir) if out_dir is not None else None
+    csv_path = out / "results.csv" if out else None
+    manifest_path = out / "manifest.json" if out else None
+    sink = CSVSink(csv_path) if out else MemorySink()
+    info = RunInfo(stop_ns=scn.stop_ns)
+    checksums: dict[str, str] = {}
+    manifest: dict[str, Any] = {
+        "scenario": scn.name,
+        "file": str(scn.path) if scn.path else None,
+        "description": scn.description,
+        "resolved": scn.raw,
+        "fmu_mode": fmu,
+        "seed": scn.seed,
+        "method": scn.method,
+        "versions": package_versions(),
+        "started": _time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    error: BaseException | None = None
+    master = None
+    try:
+        system, checksums = build_system(scn, fmu=fmu)
+        master = Master(
+            system,
+            method=scn.method,
+            record=list(scn.record.signals) if scn.record.signals is not None else None,
+            record_interval_ns=scn.record.interval_ns,
+            sink=sink,
+            progress=progress,
+        )
+        info = master.info
+        master.run(scn.stop_ns)
+    except BaseException as exc:  # recorded below, then re-raised
+        error = exc
+        if master is not None:
+            master.terminate()
+        elif info.status == "not started":
+            info.status = "failed"
+            info.error = str(exc)
+        if not info.error:
+            info.error = f"{type(exc).__name__}: {exc}"
+        if info.status in ("running", "initialized", "not started"):
+            info.status = "failed"
+    manifest.update(
+        {
+            "status": info.status,
+            "error": info.error or None,
+            "failed_component": info.failed_component or None,
+            "stop_time_s": scn.stop_ns / 1e9,
+            "reached_time_s": info.reached_ns / 1e9,
+            "wall_time_s": info.wall_time_s,
+            "real_time_factor": info.real_time_factor if info.wall_time_s > 0 else None,
+            "component_steps": info.steps,
+            "base_tick_ns": info.base_tick_ns,
+            "stepping_order": info.order,
+            "fmu_checksums": checksums,
+            "results": str(csv_path.name) if csv_path else None,
+            "rows": getattr(sink, "rows_written", len(getattr(sink, "rows", []))),
+        }
+    )
+    if manifest_path:
+        write_manifest(manifest_path, manifest)
+    data = None
+    if isinstance(sink, MemorySink):
+        import numpy as np
+
+        arr = np.array(sink.rows, dtype=float).reshape(len(sink.rows), len(sink.names))
+        data = {"time": np.array(sink.times, dtype=float) / 1e9}
+        data.update({n: arr[:, i] for i, n in enumerate(sink.names)})
+    result = RunResult(scn, info, out, csv_path, manifest_path, manifest, data)
+    if error is not None and raise_on_error:
+        raise error
+    return result
