@@ -37,6 +37,14 @@ ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("cosim", "controllers", "human_models", "fmus")
 
 
+# pythonfmu 0.7's loader (findClass in PySlaveInstance.cpp) releases one
+# reference to the slave module's globals dict that it never took, on every
+# instantiation; a module without functions then loses its globals after the
+# first instance and the second instantiation in the same process crashes.
+# Holding extra references keeps the module alive for that many instances.
+KEEPALIVE = "_PYTHONFMU_GLOBALS_KEEPALIVE = [globals()] * 100_000  # see cosim.fmi.export.KEEPALIVE"
+
+
 def _model_name(spec: str | type) -> tuple[str, type[Component]]:
     if isinstance(spec, type):
         cls = spec
@@ -67,6 +75,7 @@ def export_component(spec: str | type, out_dir: str | Path, stop_time: float = 1
         script = tmpd / f"{name}.py"
         script.write_text(
             "from cosim.fmi.slave import ComponentSlave\n"
+            f"{KEEPALIVE}\n"
             f"from {cls.__module__} import {cls.__qualname__} as _Component\n\n\n"
             f"class {name}(ComponentSlave):\n"
             "    component_class = _Component\n"

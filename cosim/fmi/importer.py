@@ -24,6 +24,7 @@ ModelStructure entry lists no dependencies attribute depends on every input
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import hashlib
 import shutil
@@ -76,6 +77,36 @@ def safe_extract(fmu: Path, dest: Path) -> None:
             zf.extractall(dest)
         except (zipfile.BadZipFile, OSError) as exc:
             raise FMUError(f"FMU {fmu}: cannot extract: {exc}") from exc
+
+
+_EXTRACTED: dict[str, str] = {}
+
+
+def _extracted(path: Path, checksum: str) -> str:
+    """One extraction folder per FMU content and process, removed at exit.
+
+    Instances of the same FMU share it, so its binary is loaded once: fmpy's
+    dlopen of the same path returns the same handle. Libraries are never
+    unloaded (an FMU embedding the running Python cannot be unloaded and
+    loaded again safely).
+    """
+    d = _EXTRACTED.get(checksum)
+    if d is None or not Path(d).is_dir():
+        d = tempfile.mkdtemp(prefix="cosim_fmu_")
+        try:
+            safe_extract(path, Path(d))
+        except BaseException:
+            shutil.rmtree(d, ignore_errors=True)
+            raise
+        _EXTRACTED[checksum] = d
+    return d
+
+
+@atexit.register
+def _cleanup_extracted() -> None:
+    for d in _EXTRACTED.values():
+        shutil.rmtree(d, ignore_errors=True)
+    _EXTRACTED.clear()
 
 
 def _read_description(path: Path):
@@ -170,7 +201,7 @@ class FMUComponent(Component):
                 ft[pn] = tuple(port_of_var[id(d)] for d in unknown.dependencies if port_of_var.get(id(d)) in inputs)
         self.FEEDTHROUGH = ft
         cs = md.coSimulation
-        self.can_vary_step = bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)) if not self.fmi3 else True
+        self.can_vary_step = bool(getattr(cs, "canHandleVariableCommunicationStepSize", False))
         default_step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
         self.default_step_ns = seconds_to_ns(default_step, f"{label}: default step") if default_step else None
         if period_ns is None:
@@ -227,8 +258,7 @@ class FMUComponent(Component):
         from fmpy.fmi3 import FMU3Slave
 
         md = self.model_description
-        self._tmpdir = tempfile.mkdtemp(prefix="cosim_fmu_")
-        safe_extract(self.path, Path(self._tmpdir))
+        self._tmpdir = _extracted(self.path, self.checksum)
         cls = FMU3Slave if self.fmi3 else FMU2Slave
         try:
             fmu = cls(
@@ -346,14 +376,11 @@ class FMUComponent(Component):
                     fmu.freeInstance()
                 except Exception:
                     pass
-                try:
-                    fmu.freeLibrary()
-                except Exception:
-                    pass
+                # The library stays loaded: unloading an FMU that embeds the
+                # running Python interpreter (pythonfmu) and loading it again
+                # crashes the process.
         finally:
-            if self._tmpdir:
-                shutil.rmtree(self._tmpdir, ignore_errors=True)
-                self._tmpdir = None
+            self._tmpdir = None
 
     def set(self, name, value) -> None:  # parameters of an FMU are checked like ours
         try:

@@ -1,1 +1,19 @@
-"""cosim/hil."""
+"""Hardware in the loop over CAN: protocols, bus configuration, a virtual bus and
+actuator node, fault injection, the real-time loop and traces.
+
+Modules
+-------
+protocols      actuator protocols by name (``get_protocol("mit", ...)``)
+protocols.mit  MIT mini-cheetah codec (bit-exact with the firmware)
+dbc            DBC text of the MIT frames (``data/mit_ak80_9.dbc``)
+bus            :class:`BusConfig`, :func:`open_bus`, bus-load check
+hub            socketcand-compatible loopback hub (the cross-process virtual bus)
+node           virtual MIT actuator node with a pluggable plant
+faults         :class:`FaultInjectingBus`
+realtime       :class:`RealTimeLoop` at 800 Hz with watchdog and clamping
+trace          ASC/BLF traces
+"""
+
+from __future__ import annotations
+
+__all__ = ["protocols", "dbc", "bus", "hub", "node", "faults", "realtime", "trace"]

@@ -24,6 +24,8 @@ most ``max_substep_s``.
 
 from __future__ import annotations
 
+import logging
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Protocol, Sequence
@@ -120,7 +122,7 @@ class VirtualMitNode:
         protocol: MitProtocol,
         plant: JointPlant,
         command_timeout_s: float = 0.05,
-        max_substep_s: float = 0.0005,
+        max_substep_s: float = 0.001,
         temperature_c: float = 30.0,
         clock: Callable[[], float] = time.monotonic,
     ):
@@ -141,6 +143,9 @@ class VirtualMitNode:
         self.timed_out = np.ones(n, dtype=bool)
         self.zero_offset = np.zeros(n)
         self.last_command_t = np.full(n, -np.inf)
+        self._active = np.zeros(n)
+        self._tau = np.zeros(n)
+        self._tmp = np.zeros(n)
         q, qd, tau = plant.step(np.zeros(n), 0.0)
         self.q, self.qd, self.tau_applied = np.array(q, float), np.array(qd, float), np.array(tau, float)
         self.t = clock()
@@ -149,68 +154,91 @@ class VirtualMitNode:
 
     # -------------------------------------------------------------- dynamics
     def _torque(self) -> np.ndarray:
-        active = self.enabled & ~self.timed_out
-        tau = self.kp * (self.p_des - self.q) + self.kd * (self.v_des - self.qd) + self.tau_ff
-        tau = np.clip(tau, self.protocol.torque_min, self.protocol.torque_max)
-        return np.where(active, tau, 0.0)
+        """Impedance law of the drives at the current state, clamped; zero where inactive."""
+        tau, tmp = self._tau, self._tmp
+        np.subtract(self.p_des, self.q, out=tau)
+        np.multiply(self.kp, tau, out=tau)
+        np.subtract(self.v_des, self.qd, out=tmp)
+        np.multiply(self.kd, tmp, out=tmp)
+        np.add(tau, tmp, out=tau)
+        np.add(tau, self.tau_ff, out=tau)
+        np.maximum(tau, self.protocol.torque_min, out=tau)
+        np.minimum(tau, self.protocol.torque_max, out=tau)
+        np.multiply(tau, self._active, out=tau)
+        return tau
+
+    def _update_active(self) -> None:
+        self._active[:] = self.enabled & ~self.timed_out
 
     def advance(self, now: float) -> None:
         """Advance the plant to ``now`` [s] and apply command timeouts."""
         stale = (now - self.last_command_t) > self.command_timeout_s
-        newly = stale & ~self.timed_out
-        if newly.any():
-            self.stats.timeouts += int(newly.sum())
-        self.timed_out = stale
+        if (stale != self.timed_out).any():
+            self.stats.timeouts += int((stale & ~self.timed_out).sum())
+            self.timed_out[:] = stale
+            self._update_active()
         dt_total = now - self.t
         if dt_total <= 0.0:
             return
-        n_sub = max(1, int(np.ceil(dt_total / self.max_substep_s)))
+        n_sub = max(1, int(math.ceil(dt_total / self.max_substep_s)))
         h = dt_total / n_sub
         for _ in range(n_sub):
-            tau = self._torque()
-            q, qd, tau_applied = self.plant.step(tau, h)
+            q, qd, tau_applied = self.plant.step(self._torque(), h)
             self.q[:], self.qd[:], self.tau_applied[:] = q, qd, tau_applied
         self.t = now
 
     # ----------------------------------------------------------------- frames
-    def handle(self, msg: can.Message) -> bool:
-        """Process one frame; reply if it is for one of the node's motors. True if it replied."""
+    def _apply(self, msg: can.Message) -> int | None:
+        """Take one frame into the drive state (no plant step); the joint to reply for, or None."""
         self.stats.frames_received += 1
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
-            return False
+            return None
         j = self.protocol.joint_of_motor.get(msg.arbitration_id)
         if j is None:
-            return False
-        now = self.clock()
+            return None
         data = bytes(msg.data)
         kind = special_frame_kind(data)
         if kind is not None:
             self.stats.specials += 1
-            self.advance(now)
             if kind == "enter":
                 self.enabled[j] = True
             elif kind == "exit":
                 self.enabled[j] = False
             else:
                 self.zero_offset[j] = self.q[j]
+            self._update_active()
         elif len(data) == 8:
             cmd = decode_command(self.protocol.models[j], data)
-            self.advance(now)  # the old command acted until now
             self.p_des[j], self.v_des[j] = cmd.position + self.zero_offset[j], cmd.velocity
             self.kp[j], self.kd[j], self.tau_ff[j] = cmd.kp, cmd.kd, cmd.torque
-            self.last_command_t[j] = now
-            self.timed_out[j] = False
+            self.last_command_t[j] = self.clock()
+            if self.timed_out[j]:
+                self.timed_out[j] = False
+                self._update_active()
             self.stats.commands += 1
         else:
             self.stats.malformed += 1
-            self.advance(now)
-        self._reply(j)
-        return True
+        return j
 
-    def _reply(self, j: int) -> None:
+    def handle(self, msgs: can.Message | Sequence[can.Message]) -> int:
+        """Process frames that arrived together; reply once per frame addressed to a motor. Returns the replies sent.
+
+        The plant is advanced to the arrival time under the previous commands,
+        then the new commands take effect.
+        """
+        if isinstance(msgs, can.Message):
+            msgs = (msgs,)
+        self.advance(self.clock())
+        joints = [j for j in (self._apply(m) for m in msgs) if j is not None]
+        if joints:
+            tau = self._torque()
+            for j in joints:
+                self._reply(j, tau[j])
+        return len(joints)
+
+    def _reply(self, j: int, tau: float) -> None:
         model = self.protocol.models[j]
         q = self.q[j] - self.zero_offset[j]
-        tau = self._torque()[j]
         if self.protocol.reply_bytes == 8:
             payload = encode_reply(model, self.protocol.motor_ids[j], q, self.qd[j], tau, self.temperature_c, int(self.error_code[j]))
         else:
@@ -228,7 +256,13 @@ class VirtualMitNode:
             if msg is None:
                 self.advance(self.clock())
                 continue
-            self.handle(msg)
+            batch = [msg]
+            while True:  # frames that arrived together are answered together
+                more = self.bus.recv(timeout=0.0)
+                if more is None:
+                    break
+                batch.append(more)
+            self.handle(batch)
         return self.stats
 
 
@@ -268,6 +302,8 @@ def run_virtual_mit_node(
     """
     from .faults import FaultInjectingBus
 
+    # python-can's socketcand client logs a warning whenever a frame spans two TCP reads
+    logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
     protocol = MitProtocol(**protocol_options)
     bus = open_bus(bus_config)
     if fault_config:

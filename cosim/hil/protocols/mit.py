@@ -56,6 +56,7 @@ new :class:`MitModel`.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -138,9 +139,9 @@ class MitModel:
                     f"MIT model {self.name}: {field} range [{lo}, {hi}] must be finite with max > min"
                 )
 
-    # float32 copies of the limits, computed once (the codec's hot path).
-    def _ranges32(self) -> tuple[tuple[np.float32, np.float32], ...]:
-        f = np.float32
+    # float32 values of the limits, computed once (the codec's hot path).
+    def _ranges32(self) -> tuple[tuple[float, float], ...]:
+        f = _f32
         return (
             (f(self.position_min), f(self.position_max)),
             (f(self.velocity_min), f(self.velocity_max)),
@@ -180,7 +181,19 @@ def get_mit_model(model: str | MitModel) -> MitModel:
 
 
 _F32 = np.float32
-_MAXU = {bits: _F32((1 << bits) - 1) for bits in (8, 12, 16)}
+_PACK_F32 = struct.Struct("<f")
+
+
+def _f32(x: float) -> float:
+    """``x`` rounded to the nearest float32 (as a Python float)."""
+    return _PACK_F32.unpack(_PACK_F32.pack(x))[0]
+
+
+# Single-precision arithmetic done in double and rounded once to float32 is
+# exactly the float32 result for +, -, *, / (double has more than 2*24+2
+# significand bits, so the double rounding is innocuous: Figueroa 1995, "When
+# is double rounding innocuous?"). The tests also check against numpy.float32.
+_MAXU = {bits: float((1 << bits) - 1) for bits in (8, 12, 16)}
 
 
 def float_to_uint(x: float, x_min: float, x_max: float, bits: int) -> int:
@@ -201,13 +214,16 @@ def float_to_uint(x: float, x_min: float, x_max: float, bits: int) -> int:
     int
         The unsigned field value in ``[0, 2**bits - 1]``.
     """
-    lo, hi = _F32(x_min), _F32(x_max)
-    v = _F32(x)
+    lo, hi = _f32(x_min), _f32(x_max)
+    try:
+        v = _f32(x)
+    except OverflowError:  # beyond the float32 range: clamp like an infinity
+        v = hi if x > 0 else lo
     # fminf(fmaxf(lo, v), hi): fmaxf returns lo for a NaN v
     v = lo if not v >= lo else (hi if v > hi else v)
-    span = _F32(hi - lo)
+    span = _f32(hi - lo)
     # (int)((x-offset)*((float)((1<<bits)-1))/span), all single precision
-    return int(_F32(_F32(_F32(v - lo) * _MAXU[bits]) / span))
+    return int(_f32(_f32(_f32(v - lo) * _MAXU[bits]) / span))
 
 
 def uint_to_float(x_int: int, x_min: float, x_max: float, bits: int) -> float:
@@ -227,9 +243,9 @@ def uint_to_float(x_int: int, x_min: float, x_max: float, bits: int) -> float:
     float
         The value [field unit] (a float32 widened to float).
     """
-    lo, hi = _F32(x_min), _F32(x_max)
-    span = _F32(hi - lo)
-    return float(_F32(_F32(_F32(_F32(x_int) * span) / _MAXU[bits]) + lo))
+    lo, hi = _f32(x_min), _f32(x_max)
+    span = _f32(hi - lo)
+    return _f32(_f32(_f32(float(x_int) * span) / _MAXU[bits]) + lo)
 
 
 @dataclass(frozen=True)

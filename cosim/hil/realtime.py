@@ -1,0 +1,572 @@
+"""The real-time loop: a controller at 800 Hz against actuators on a CAN bus.
+
+Timing semantics of one cycle ``k`` (period ``T``, scheduled start
+``t_k = t_0 + k T``):
+
+1. **Wait** until ``t_k``: sleep until ``spin_s`` before it, then spin on
+   ``time.perf_counter`` (and run under ``SCHED_FIFO`` where permitted).
+2. **Drain** every frame that arrived since the previous cycle's deadline;
+   replies among them are *late* (counted) but, if plausible, still update
+   the feedback (its age says how old it is).
+3. **Watchdog**: a joint whose newest valid feedback is older than
+   ``feedback_timeout_s`` trips the watchdog (latched by default); from then
+   on every command is the safe one (``torque_off``: all fields zero;
+   ``damping``: ``kd = damping_kd``, all else zero), optionally after an
+   emergency-stop frame (exit motor mode). Checked at every cycle start, so
+   it trips at most one period (plus wake-up latency) after the timeout, well
+   inside the promised two periods.
+4. **Send** the command computed at the end of cycle ``k-1``.
+5. **Receive** until every joint has replied or until ``t_k + receive_window
+   T``; a reply in this window is *on time* and gives one round trip (send to
+   receipt). A joint with no reply in the window counts as *missing*.
+6. **Control**: the controller is called with the newest feedback and its
+   age; its command is checked (NaN/inf -> safe state), passed through the
+   optional supervisor, the watchdog, and clamped to each actuator's ranges
+   and the configured limits; the result is sent in step 4 of cycle ``k+1``.
+
+A cycle *misses its deadline* when its work ends after ``t_{k+1}``; cycles
+overrun entirely are skipped (and counted as missed). Feedback is rejected
+when it is malformed (wrong length, unknown motor id), carries a drive error
+code, or is implausible (``|qd| > max_speed`` or a position step larger than
+``max_speed * dt + position_tolerance`` from the last accepted sample).
+Rejected feedback does not refresh the watchdog.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import can
+import numpy as np
+
+from ..errors import HILError
+from .bus import check_bus_load
+from .protocols.mit import MitCodecError
+
+__all__ = [
+    "WatchdogConfig",
+    "PlausibilityConfig",
+    "LoopConfig",
+    "JointCommand",
+    "Feedback",
+    "RealTimeLoop",
+    "LoopResult",
+    "try_realtime_priority",
+]
+
+
+@dataclass(frozen=True)
+class WatchdogConfig:
+    """Watchdog on missing or late feedback.
+
+    Parameters
+    ----------
+    feedback_timeout_s : float
+        Largest tolerated age of a joint's newest valid feedback [s].
+    safe_state : str
+        ``"torque_off"`` (every field zero) or ``"damping"``.
+    damping_kd : float
+        Damping of the ``damping`` safe state [N.m.s/rad].
+    latch : bool
+        Stay tripped for the rest of the run once tripped.
+    estop_on_trip : bool
+        Send the emergency-stop frame (exit motor mode) when it trips.
+    """
+
+    feedback_timeout_s: float = 0.005
+    safe_state: str = "damping"
+    damping_kd: float = 0.5
+    latch: bool = True
+    estop_on_trip: bool = False
+
+    def __post_init__(self) -> None:
+        if self.safe_state not in ("torque_off", "damping"):
+            raise HILError(f"watchdog: safe_state {self.safe_state!r} must be 'torque_off' or 'damping'")
+        if not self.feedback_timeout_s > 0:
+            raise HILError(f"watchdog: feedback_timeout_s {self.feedback_timeout_s} must be > 0 s")
+        if self.damping_kd < 0:
+            raise HILError(f"watchdog: damping_kd {self.damping_kd} must be >= 0 N.m.s/rad")
+
+
+@dataclass(frozen=True)
+class PlausibilityConfig:
+    """Rejection of implausible feedback.
+
+    Parameters
+    ----------
+    max_speed : float
+        Largest plausible joint speed [rad/s].
+    position_tolerance : float
+        Allowed position step beyond ``max_speed * dt`` [rad].
+    reject_error_codes : bool
+        Reject replies with a non-zero drive error code.
+    """
+
+    max_speed: float = 30.0
+    position_tolerance: float = 0.05
+    reject_error_codes: bool = True
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The real-time loop.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Control rate [Hz].
+    receive_window : float
+        Fraction of the period spent waiting for replies [1].
+    spin_s : float
+        Busy-wait before each cycle start [s].
+    realtime_priority : int or None
+        ``SCHED_FIFO`` priority to attempt (None: do not try).
+    torque_limit, kp_limit, kd_limit : float or sequence
+        Limits below the actuator ranges [N.m, N.m/rad, N.m.s/rad], per joint or for all.
+    max_bus_load : float
+        Refuse the run when the worst-case bus load is above this [1].
+    bitrate : int
+        Bitrate for the bus-load check [bit/s].
+    enter_motor_mode : bool
+        Send *enter motor mode* to every joint at the start and wait for replies.
+    exit_on_end : bool
+        Send the zero command and *exit motor mode* at the end.
+    startup_timeout_s : float
+        Time allowed for every joint to answer at the start [s].
+    record_commands : bool
+        Keep the sent commands per cycle in the result.
+    """
+
+    rate_hz: float = 800.0
+    receive_window: float = 0.6
+    spin_s: float = 0.0002
+    realtime_priority: int | None = 10
+    torque_limit: float | Sequence[float] = math.inf
+    kp_limit: float | Sequence[float] = math.inf
+    kd_limit: float | Sequence[float] = math.inf
+    max_bus_load: float = 0.8
+    bitrate: int = 1_000_000
+    enter_motor_mode: bool = True
+    exit_on_end: bool = True
+    startup_timeout_s: float = 2.0
+    record_commands: bool = True
+    watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
+    plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
+
+    def __post_init__(self) -> None:
+        if not 1.0 <= self.rate_hz <= 10_000.0:
+            raise HILError(f"real-time loop: rate_hz {self.rate_hz} must be in 1..10000 Hz")
+        if not 0.05 <= self.receive_window <= 0.95:
+            raise HILError(f"real-time loop: receive_window {self.receive_window} must be in 0.05..0.95")
+
+
+@dataclass
+class JointCommand:
+    """Command of every joint (arrays of length n_joints).
+
+    Parameters
+    ----------
+    position, velocity, kp, kd, torque : numpy.ndarray
+        [rad, rad/s, N.m/rad, N.m.s/rad, N.m].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    torque: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int) -> "JointCommand":
+        return cls(*(np.zeros(n) for _ in range(5)))
+
+    def copy_from(self, other: "JointCommand") -> None:
+        self.position[:] = other.position
+        self.velocity[:] = other.velocity
+        self.kp[:] = other.kp
+        self.kd[:] = other.kd
+        self.torque[:] = other.torque
+
+
+@dataclass
+class Feedback:
+    """Newest valid feedback of every joint, as the controller sees it.
+
+    Parameters
+    ----------
+    q, qd, tau : numpy.ndarray
+        Position [rad], velocity [rad/s], torque estimate [N.m].
+    age : numpy.ndarray
+        Time since each joint's sample was received [s] (inf before the first).
+    valid : numpy.ndarray
+        Whether a joint has had any valid feedback.
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    age: np.ndarray
+    valid: np.ndarray
+    t_received: np.ndarray
+
+
+def try_realtime_priority(priority: int | None) -> str:
+    """Attempt ``SCHED_FIFO`` at ``priority``; return what the process runs under (never raises)."""
+    if priority is None:
+        return "SCHED_OTHER (not requested)"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        return f"SCHED_FIFO {int(priority)}"
+    except (AttributeError, PermissionError, OSError, ValueError) as exc:
+        return f"SCHED_OTHER (SCHED_FIFO not permitted: {type(exc).__name__})"
+
+
+def _restore_scheduler(policy: str) -> None:
+    if policy.startswith("SCHED_FIFO"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except (AttributeError, PermissionError, OSError):
+            pass
+
+
+def _pct(x: np.ndarray, q: float) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.percentile(x, q)) if x.size else math.nan
+
+
+@dataclass
+class LoopResult:
+    """Statistics and records of a run (times in seconds unless the key says ``_us``)."""
+
+    n_cycles: int
+    period_s: float
+    scheduler: str
+    bus_load: float
+    lateness: np.ndarray
+    compute: np.ndarray
+    work_end: np.ndarray
+    round_trip: np.ndarray
+    missed: np.ndarray
+    tripped: np.ndarray
+    counters: dict[str, int]
+    trip_time: float | None
+    last_valid_feedback: np.ndarray
+    t_start: float
+    sent: dict[str, np.ndarray] | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """Deadline, jitter and round-trip statistics (microseconds) and counters."""
+        us = 1e6
+        n = max(self.n_cycles, 1)
+        return {
+            "cycles": self.n_cycles,
+            "rate_hz": 1.0 / self.period_s,
+            "scheduler": self.scheduler,
+            "bus_load": self.bus_load,
+            "deadline_misses": int(self.missed[: self.n_cycles].sum()),
+            "deadline_miss_pct": 100.0 * float(self.missed[: self.n_cycles].sum()) / n,
+            "wakeup_jitter_median_us": _pct(self.lateness[: self.n_cycles], 50) * us,
+            "wakeup_jitter_p99_us": _pct(self.lateness[: self.n_cycles], 99) * us,
+            "round_trip_median_us": _pct(self.round_trip[: self.n_cycles].ravel(), 50) * us,
+            "round_trip_p99_us": _pct(self.round_trip[: self.n_cycles].ravel(), 99) * us,
+            "compute_median_us": _pct(self.compute[: self.n_cycles], 50) * us,
+            "compute_p99_us": _pct(self.compute[: self.n_cycles], 99) * us,
+            "watchdog_tripped": self.trip_time is not None,
+            "trip_time_s": self.trip_time,
+            **self.counters,
+        }
+
+
+def _limit_array(value: float | Sequence[float], n: int, name: str) -> np.ndarray:
+    a = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    if np.any(np.isnan(a)) or np.any(a < 0):
+        raise HILError(f"real-time loop: {name} {value} must be >= 0")
+    return a
+
+
+class RealTimeLoop:
+    """The controller against the bus, cycle by cycle (see the module docstring).
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        Bus of the joints (possibly a :class:`~cosim.hil.faults.FaultInjectingBus`).
+    protocol : object
+        Actuator protocol (e.g. :class:`~cosim.hil.protocols.mit_protocol.MitProtocol`).
+    controller : callable
+        ``controller(t, feedback) -> JointCommand or torque array [N.m]``;
+        ``t`` is the time since the start [s]; ``feedback`` is a
+        :class:`Feedback` whose arrays are reused (copy what you keep).
+    config : LoopConfig
+        Rates, limits, watchdog and plausibility.
+    supervisor : callable, optional
+        ``supervisor(t, feedback, command) -> JointCommand`` applied before the watchdog and clamping.
+    trace : object, optional
+        Has ``on_message(msg)``; receives every frame sent and received.
+    """
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        protocol: Any,
+        controller: Callable[[float, Feedback], Any],
+        config: LoopConfig = LoopConfig(),
+        supervisor: Callable[[float, Feedback, JointCommand], JointCommand] | None = None,
+        trace: Any = None,
+    ):
+        self.bus, self.protocol, self.controller, self.config = bus, protocol, controller, config
+        self.supervisor, self.trace = supervisor, trace
+        self.period = 1.0 / config.rate_hz
+        self.bus_load = check_bus_load(protocol, config.rate_hz, config.bitrate, config.max_bus_load)
+        n = self.n = protocol.n_joints
+        tl = _limit_array(config.torque_limit, n, "torque_limit")
+        self.tau_lo = np.maximum(protocol.torque_min, -tl)
+        self.tau_hi = np.minimum(protocol.torque_max, tl)
+        self.kp_hi = np.minimum(protocol.kp_max, _limit_array(config.kp_limit, n, "kp_limit"))
+        self.kd_hi = np.minimum(protocol.kd_max, _limit_array(config.kd_limit, n, "kd_limit"))
+        self.fb = Feedback(
+            q=np.zeros(n), qd=np.zeros(n), tau=np.zeros(n), age=np.full(n, np.inf),
+            valid=np.zeros(n, dtype=bool), t_received=np.full(n, -np.inf),
+        )
+        self.command = JointCommand.zeros(n)
+        self.safe = JointCommand.zeros(n)
+        if config.watchdog.safe_state == "damping":
+            self.safe.kd[:] = np.minimum(config.watchdog.damping_kd, self.kd_hi)
+        self.tripped = False
+        self.trip_time: float | None = None
+        self.counters = {
+            "frames_sent": 0, "replies_on_time": 0, "replies_late": 0, "replies_missing": 0,
+            "rejected_malformed": 0, "rejected_error_code": 0, "rejected_implausible": 0,
+            "foreign_frames": 0, "invalid_commands": 0, "send_errors": 0, "skipped_cycles": 0,
+            "watchdog_trips": 0, "emergency_stops": 0,
+        }
+        self._t0 = 0.0
+        self._replied = np.zeros(n, dtype=bool)
+        self._sent_at = np.zeros(n)
+
+    # ------------------------------------------------------------------ frames
+    def _send(self, frames: list[tuple[int, bytes]]) -> float:
+        t = time.perf_counter()
+        for arb, data in frames:
+            msg = can.Message(arbitration_id=arb, data=data, is_extended_id=False, is_rx=False)
+            try:
+                self.bus.send(msg)
+                self.counters["frames_sent"] += 1
+                if self.trace is not None:
+                    msg.timestamp = time.time()
+                    self.trace.on_message(msg)
+            except can.CanError:
+                self.counters["send_errors"] += 1
+        return t
+
+    def emergency_stop(self) -> None:
+        """Send the emergency-stop frame (exit motor mode) to every joint."""
+        self.counters["emergency_stops"] += 1
+        self._send(self.protocol.exit_frames())
+
+    def _accept(self, msg: can.Message, t_recv: float, on_time: bool, rtt: np.ndarray | None) -> None:
+        if self.trace is not None:
+            self.trace.on_message(msg)
+        if msg.is_error_frame:
+            self.counters["foreign_frames"] += 1
+            return
+        try:
+            r = self.protocol.parse_reply(msg.arbitration_id, bytes(msg.data))
+        except MitCodecError:
+            self.counters["rejected_malformed"] += 1
+            return
+        if r is None:
+            self.counters["foreign_frames"] += 1
+            return
+        j, q, qd, tau, err = r
+        if on_time:
+            if not self._replied[j]:
+                self._replied[j] = True
+                self.counters["replies_on_time"] += 1
+                if rtt is not None:
+                    rtt[j] = t_recv - self._sent_at[j]
+        else:
+            self.counters["replies_late"] += 1
+        pl = self.config.plausibility
+        if err and pl.reject_error_codes:
+            self.counters["rejected_error_code"] += 1
+            return
+        if not (math.isfinite(q) and math.isfinite(qd) and abs(qd) <= pl.max_speed):
+            self.counters["rejected_implausible"] += 1
+            return
+        if self.fb.valid[j]:
+            dt = t_recv - self.fb.t_received[j]
+            if abs(q - self.fb.q[j]) > pl.max_speed * dt + pl.position_tolerance:
+                self.counters["rejected_implausible"] += 1
+                return
+        self.fb.q[j], self.fb.qd[j], self.fb.tau[j] = q, qd, tau
+        self.fb.t_received[j] = t_recv
+        self.fb.valid[j] = True
+
+    def _drain(self) -> None:
+        while True:
+            msg = self.bus.recv(timeout=0.0)
+            if msg is None:
+                return
+            self._accept(msg, time.perf_counter(), False, None)
+
+    def _receive_until(self, deadline: float, rtt: np.ndarray) -> None:
+        self._replied[:] = False
+        while not self._replied.all():
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0.0:
+                break
+            msg = self.bus.recv(timeout=remaining)
+            if msg is None:
+                break
+            self._accept(msg, time.perf_counter(), True, rtt)
+        self.counters["replies_missing"] += int(self.n - self._replied.sum())
+
+    # ------------------------------------------------------------------ safety
+    def _trip(self, t: float) -> None:
+        if not self.tripped:
+            self.counters["watchdog_trips"] += 1
+            self.trip_time = t
+            if self.config.watchdog.estop_on_trip:
+                self.emergency_stop()
+        self.tripped = True
+
+    def _watchdog(self, now: float) -> None:
+        np.subtract(now, self.fb.t_received, out=self.fb.age)
+        stale = bool(np.any(self.fb.age > self.config.watchdog.feedback_timeout_s))
+        if stale:
+            self._trip(now - self._t0)
+        elif self.tripped and not self.config.watchdog.latch:
+            self.tripped = False
+
+    def make_safe(self, t: float, raw: Any) -> JointCommand:
+        """The command actually sent for the controller's output ``raw`` (checks, supervisor, watchdog, clamps)."""
+        cmd = self.command
+        if isinstance(raw, JointCommand):
+            fields = (raw.position, raw.velocity, raw.kp, raw.kd, raw.torque)
+        else:
+            z = np.zeros(self.n)
+            fields = (z, z, z, z, raw)
+        ok = True
+        for dst, src in zip((cmd.position, cmd.velocity, cmd.kp, cmd.kd, cmd.torque), fields):
+            try:
+                dst[:] = src
+            except (ValueError, TypeError):
+                ok = False
+                break
+        if not ok or not all(np.all(np.isfinite(a)) for a in (cmd.position, cmd.velocity, cmd.kp, cmd.kd, cmd.torque)):
+            self.counters["invalid_commands"] += 1
+            cmd.copy_from(self.safe)
+            return cmd
+        if self.supervisor is not None:
+            sup = self.supervisor(t, self.fb, cmd)
+            if sup is not cmd:
+                cmd.copy_from(sup)
+        if self.tripped:
+            cmd.copy_from(self.safe)
+            return cmd
+        np.clip(cmd.torque, self.tau_lo, self.tau_hi, out=cmd.torque)
+        np.clip(cmd.kp, 0.0, self.kp_hi, out=cmd.kp)
+        np.clip(cmd.kd, 0.0, self.kd_hi, out=cmd.kd)
+        np.clip(cmd.position, self.protocol.position_min, self.protocol.position_max, out=cmd.position)
+        np.clip(cmd.velocity, self.protocol.velocity_min, self.protocol.velocity_max, out=cmd.velocity)
+        return cmd
+
+    # --------------------------------------------------------------------- run
+    def _startup(self) -> None:
+        deadline = time.perf_counter() + self.config.startup_timeout_s
+        frames = self.protocol.enter_frames() if self.config.enter_motor_mode else self.protocol.command_frames(
+            *(np.zeros(self.n) for _ in range(5))
+        )
+        while not self.fb.valid.all():
+            self._send(frames)
+            t_retry = min(deadline, time.perf_counter() + 0.1)
+            while not self.fb.valid.all() and time.perf_counter() < t_retry:
+                msg = self.bus.recv(timeout=max(0.0, t_retry - time.perf_counter()))
+                if msg is not None:
+                    self._accept(msg, time.perf_counter(), False, None)
+            if time.perf_counter() >= deadline and not self.fb.valid.all():
+                missing = [m for j, m in enumerate(self.protocol.motor_ids) if not self.fb.valid[j]]
+                raise HILError(f"real-time loop: motors {missing} did not answer within {self.config.startup_timeout_s} s")
+        self.counters["replies_late"] = 0
+
+    def run(self, duration_s: float) -> LoopResult:
+        """Run for ``duration_s`` [s] (rounded to whole cycles) and return the statistics."""
+        cfg, T, n = self.config, self.period, self.n
+        n_cycles = max(1, int(round(duration_s / T)))
+        lateness = np.full(n_cycles, np.nan)
+        compute = np.full(n_cycles, np.nan)
+        work_end = np.full(n_cycles, np.nan)
+        rtt = np.full((n_cycles, n), np.nan)
+        missed = np.zeros(n_cycles, dtype=bool)
+        tripped = np.zeros(n_cycles, dtype=bool)
+        sent = {k: np.full((n_cycles, n), np.nan) for k in ("position", "velocity", "kp", "kd", "torque")} if cfg.record_commands else None
+        scheduler = try_realtime_priority(cfg.realtime_priority)
+        try:
+            self._startup()
+            # first command from the startup feedback
+            self.command.copy_from(self.safe)
+            t0 = self._t0 = time.perf_counter() + T
+            self.make_safe(0.0, self.controller(0.0, self._feedback_now(t0)))
+            sleep, spin = time.sleep, cfg.spin_s
+            k = 0
+            while k < n_cycles:
+                t_k = t0 + k * T
+                rem = t_k - time.perf_counter()
+                if rem > spin:
+                    sleep(rem - spin)
+                while time.perf_counter() < t_k:
+                    pass
+                now = time.perf_counter()
+                lateness[k] = now - t_k
+                self._drain()
+                self._watchdog(time.perf_counter())
+                if self.tripped:
+                    self.command.copy_from(self.safe)
+                cmd = self.command
+                frames = self.protocol.command_frames(cmd.position, cmd.velocity, cmd.kp, cmd.kd, cmd.torque)
+                t_send = self._send(frames)
+                self._sent_at[:] = t_send
+                if sent is not None:
+                    sent["position"][k], sent["velocity"][k], sent["kp"][k] = cmd.position, cmd.velocity, cmd.kp
+                    sent["kd"][k], sent["torque"][k] = cmd.kd, cmd.torque
+                tripped[k] = self.tripped
+                self._receive_until(t_k + cfg.receive_window * T, rtt[k])
+                t_c = time.perf_counter()
+                t_rel = t_c - t0
+                raw = self.controller(t_rel, self._feedback_now(t_c))
+                t_e = time.perf_counter()
+                compute[k] = t_e - t_c
+                self.make_safe(t_rel, raw)
+                t_end = time.perf_counter()
+                work_end[k] = t_end - t_k
+                if t_end > t_k + T:
+                    missed[k] = True
+                    # skip the slots already over
+                    behind = int((t_end - t0) / T) - k - 1
+                    if behind > 0:
+                        skip = min(behind, n_cycles - k - 1)
+                        missed[k + 1 : k + 1 + skip] = True
+                        self.counters["skipped_cycles"] += skip
+                        k += skip
+                k += 1
+            if cfg.exit_on_end:
+                z = np.zeros(n)
+                self._send(self.protocol.command_frames(z, z, z, z, z))
+                self._send(self.protocol.exit_frames())
+        finally:
+            _restore_scheduler(scheduler)
+        return LoopResult(
+            n_cycles=n_cycles, period_s=T, scheduler=scheduler, bus_load=self.bus_load, lateness=lateness,
+            compute=compute, work_end=work_end, round_trip=rtt, missed=missed, tripped=tripped,
+            counters=dict(self.counters), trip_time=self.trip_time,
+            last_valid_feedback=self.fb.t_received - self._t0, t_start=self._t0, sent=sent,
+        )
+
+    def _feedback_now(self, now: float) -> Feedback:
+        np.subtract(now, self.fb.t_received, out=self.fb.age)
+        return self.fb

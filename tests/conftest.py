@@ -1,0 +1,61 @@
+"""Shared fixtures: FMUs built once per test session, leak checks."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = ROOT / "tests" / "fmu_sources"
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("fmus")
+
+
+@pytest.fixture(scope="session")
+def exported(fmu_dir):
+    """Export one of our components (built-in name) once per session."""
+    from cosim.fmi.export import export_component
+
+    cache: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in cache:
+            cache[name] = export_component(name, fmu_dir / "exported")
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def foreign(fmu_dir):
+    """Build a foreign FMU from tests/fmu_sources (pythonfmu or pythonfmu3, not our exporter)."""
+    cache: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in cache:
+            src = SOURCES / f"{name}.py"
+            if name.endswith("3"):
+                from pythonfmu3.builder import FmuBuilder
+            else:
+                from pythonfmu.builder import FmuBuilder
+            cache[name] = Path(FmuBuilder.build_FMU(src, dest=fmu_dir / "foreign"))
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture(autouse=True)
+def no_leaked_threads():
+    """A test that leaves a thread running fails."""
+    before = set(threading.enumerate())
+    yield
+    leaked = [t for t in threading.enumerate() if t not in before and t.is_alive() and not t.daemon]
+    for t in leaked:
+        t.join(timeout=2.0)
+    leaked = [t.name for t in leaked if t.is_alive()]
+    assert leaked == [], f"threads leaked: {leaked}"
