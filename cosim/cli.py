@@ -70,6 +70,10 @@ def cmd_run(args) -> int:
         scn_path, out, fmu=args.fmu, progress=prog, overrides=_parse_set(args.set), variant=args.variant,
         raise_on_error=False,
     )
+    if not result.ok and result.info.base_tick_ns == 0:  # failed before the first step: no summary
+        print(f"cosim: error: {result.manifest['error']}", file=sys.stderr)
+        print(f"manifest   {result.manifest_path}", file=sys.stderr)
+        return 2
     m = result.manifest
     print(f"scenario   {m['scenario']}  ({m['file']})")
     print(f"status     {m['status']}  reached {m['reached_time_s']:.6g} of {m['stop_time_s']:.6g} s")

@@ -33,9 +33,11 @@ import time
 from collections import deque
 from typing import Callable
 
+import can
+
 from ..errors import HILError
 
-__all__ = ["SocketcandHub", "run_hub", "start_hub_process"]
+__all__ = ["SocketcandHub", "HubLocalBus", "run_hub", "start_hub_process"]
 
 _LOOPBACK = "127.0.0.1"
 
@@ -92,6 +94,8 @@ class SocketcandHub:
         self._sel = selectors.DefaultSelector()
         self._sel.register(self._listen, selectors.EVENT_READ, None)
         self._clients: dict[socket.socket, _Client] = {}
+        self._locals: list[HubLocalBus] = []
+        self.spin = False
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.frames_forwarded = 0
@@ -130,11 +134,23 @@ class SocketcandHub:
         return sum(1 for c in self._clients.values() if c.state == "raw")
 
     # ----------------------------------------------------------------- serving
-    def serve_forever(self) -> None:
+    def attach_local(self, channel: str = "vcan0", on_receive=None) -> "HubLocalBus":
+        """A bus object inside the hub's process (no TCP hop); see :class:`HubLocalBus`."""
+        bus = HubLocalBus(self, channel, on_receive)
+        self._locals.append(bus)
+        return bus
+
+    def serve_forever(self, spin: bool | None = None) -> None:
+        """Serve until :meth:`stop`; with ``spin`` poll without sleeping (lower latency, one busy core)."""
+        spin = self.spin if spin is None else spin
         try:
             while not self._stop.is_set():
-                timeout = self._next_ready_timeout()
-                for key, _ in self._sel.select(timeout):
+                timeout = 0.0 if spin else self._next_ready_timeout()
+                events = self._sel.select(timeout)
+                if not events and self._locals:
+                    for lb in self._locals:
+                        lb._idle()
+                for key, _ in events:
                     if key.data == "wake":
                         try:
                             self._wake_r.recv(64)
@@ -220,6 +236,8 @@ class SocketcandHub:
             self._command(client, buf[start + 1 : end].strip())
             buf = buf[end + 1 :]
         client.rx = buf
+        for lb in self._locals:
+            lb._flush()
 
     def _command(self, client: _Client, body: bytes) -> None:
         parts = body.split()
@@ -260,9 +278,35 @@ class SocketcandHub:
         self.frames_forwarded += 1
         if self.tap is not None:
             self.tap(sender.channel or "", can_id, extended, data, now)
+        self._to_tcp(sender, sender.channel, line)
+        if self._locals:
+            msg = None
+            for lb in self._locals:
+                if lb.channel == sender.channel:
+                    if msg is None:
+                        msg = can.Message(timestamp=now, arbitration_id=can_id, is_extended_id=extended, data=data, is_rx=True, channel=lb.channel)
+                    lb._pending.append(msg)
+
+    def _broadcast_local(self, source: "HubLocalBus", msg: can.Message) -> None:
+        """A frame sent by a local bus: to every TCP client and other local bus of its channel."""
+        can_id, extended, data = msg.arbitration_id, bool(msg.is_extended_id), bytes(msg.data)
+        now = time.time()
+        secs = int(now)
+        id_text = f"{can_id & 0x1FFFFFFF:08X}" if extended else f"{can_id & 0x7FF:03X}"
+        line = f"< frame {id_text} {secs}.{int((now - secs) * 1e6):06d} {data.hex().upper()} >".encode("ascii")
+        self.frames_forwarded += 1
+        if self.tap is not None:
+            self.tap(source.channel, can_id, extended, data, now)
+        self._to_tcp(None, source.channel, line)
+        for lb in self._locals:
+            if lb is not source and lb.channel == source.channel:
+                lb._pending.append(can.Message(timestamp=now, arbitration_id=can_id, is_extended_id=extended, data=data, is_rx=True, channel=lb.channel))
+                lb._flush()
+
+    def _to_tcp(self, sender: "_Client | None", channel: str | None, line: bytes) -> None:
         t_mono = time.monotonic()
         for c in list(self._clients.values()):
-            if c is sender or c.state != "raw" or c.channel != sender.channel:
+            if c is sender or c.state != "raw" or c.channel != channel:
                 continue
             if c.ready_at <= t_mono and not c.pending:
                 self._send(c, line)
@@ -279,6 +323,62 @@ class SocketcandHub:
                 pass
             s.close()
         self._sel.close()
+
+
+class HubLocalBus(can.BusABC):
+    """A python-can bus that lives inside the hub's thread: frames go straight in and out.
+
+    With ``on_receive`` (a callable taking a list of ``can.Message``) the frames
+    of each TCP read are handed over at once, in the hub's thread, and
+    ``on_idle`` (if the callable object has it) is called when the hub is idle;
+    without it they queue for :meth:`recv` (from another thread). A virtual
+    node attached this way answers with one process wake-up less.
+    """
+
+    def __init__(self, hub: SocketcandHub, channel: str, on_receive=None):
+        self._hub = hub
+        self._pending: list[can.Message] = []
+        self._queue: deque[can.Message] = deque()
+        self._cv = threading.Condition()
+        self.on_receive = on_receive
+        self._last_idle = 0.0
+        super().__init__(channel=channel)
+        self.channel = channel
+        self.channel_info = f"hub-local {channel}@127.0.0.1:{hub.port}"
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._hub._broadcast_local(self, msg)
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        batch, self._pending = self._pending, []
+        if self.on_receive is not None:
+            self.on_receive(batch)
+        else:
+            with self._cv:
+                self._queue.extend(batch)
+                self._cv.notify_all()
+
+    def _idle(self) -> None:
+        idle = getattr(self.on_receive, "on_idle", None)
+        now = time.monotonic()
+        if idle is not None and now - self._last_idle >= 0.001:
+            self._last_idle = now
+            idle()
+
+    def _recv_internal(self, timeout: float | None):
+        with self._cv:
+            if not self._queue:
+                self._cv.wait(timeout)
+            if self._queue:
+                return self._queue.popleft(), False
+        return None, False
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        if self in self._hub._locals:
+            self._hub._locals.remove(self)
 
 
 def run_hub(port_out, stop_event, port: int = 0, ready_delay_s: float = 0.02) -> None:

@@ -38,7 +38,15 @@ from .bus import BusConfig, open_bus
 from .protocols.mit import decode_command, encode_reply, special_frame_kind
 from .protocols.mit_protocol import MitProtocol
 
-__all__ = ["JointPlant", "DampedJointPlant", "VirtualMitNode", "run_virtual_mit_node", "NodeStats"]
+__all__ = [
+    "JointPlant",
+    "DampedJointPlant",
+    "VirtualMitNode",
+    "run_virtual_mit_node",
+    "run_hub_with_mit_node",
+    "start_hub_with_mit_node",
+    "NodeStats",
+]
 
 
 class JointPlant(Protocol):
@@ -171,12 +179,27 @@ class VirtualMitNode:
         self._active[:] = self.enabled & ~self.timed_out
 
     def advance(self, now: float) -> None:
-        """Advance the plant to ``now`` [s] and apply command timeouts."""
-        stale = (now - self.last_command_t) > self.command_timeout_s
-        if (stale != self.timed_out).any():
-            self.stats.timeouts += int((stale & ~self.timed_out).sum())
-            self.timed_out[:] = stale
+        """Advance the plant to ``now`` [s]; a command times out exactly ``command_timeout_s`` after it arrived."""
+        expiry = self.last_command_t + self.command_timeout_s
+        pending = ~self.timed_out & (expiry <= now)
+        if pending.any():
+            # integrate up to the earliest expiry under the old command, then drop it
+            t_exp = float(expiry[pending].min())
+            if t_exp > self.t:
+                self._integrate(t_exp)
+            newly = ~self.timed_out & (expiry <= t_exp)
+            self.timed_out[newly] = True
+            self.stats.timeouts += int(newly.sum())
             self._update_active()
+            self.advance(now)
+            return
+        self._integrate(now)
+
+    def on_idle(self) -> None:
+        """Advance to the clock (called by a host loop when no frame arrives)."""
+        self.advance(self.clock())
+
+    def _integrate(self, now: float) -> None:
         dt_total = now - self.t
         if dt_total <= 0.0:
             return
@@ -235,6 +258,9 @@ class VirtualMitNode:
             for j in joints:
                 self._reply(j, tau[j])
         return len(joints)
+
+    def __call__(self, msgs: Sequence[can.Message]) -> int:
+        return self.handle(msgs)
 
     def _reply(self, j: int, tau: float) -> None:
         model = self.protocol.models[j]
@@ -318,3 +344,61 @@ def run_virtual_mit_node(
             stats_out.put(dict(stats.__dict__))
     finally:
         bus.shutdown()
+
+
+def run_hub_with_mit_node(
+    port_out: Any,
+    stop_event: Any,
+    protocol_options: dict[str, Any],
+    plant_factory: Callable[[], JointPlant],
+    channel: str = "vcan0",
+    command_timeout_s: float = 0.05,
+    spin: bool = False,
+    stats_out: Any = None,
+) -> None:
+    """Process target: a hub on 127.0.0.1 with the virtual MIT node inside it (no TCP hop for the node).
+
+    The controller reaches it with the stock socketcand client on the port put
+    in ``port_out``. ``spin`` makes the hub poll without sleeping (lower and
+    steadier latency at the cost of one busy core).
+    """
+    from .hub import SocketcandHub
+
+    hub = SocketcandHub(port=0)
+    bus = hub.attach_local(channel)
+    node = VirtualMitNode(bus, MitProtocol(**protocol_options), plant_factory(), command_timeout_s=command_timeout_s)
+    bus.on_receive = node
+    port_out.put(hub.port)
+    hub.spin = spin
+    hub.start()
+    try:
+        while not stop_event.wait(0.05):
+            pass
+    finally:
+        hub.stop()
+        bus.shutdown()
+        if stats_out is not None:
+            stats_out.put(dict(node.stats.__dict__))
+
+
+def start_hub_with_mit_node(
+    protocol_options: dict[str, Any],
+    plant_factory: Callable[[], JointPlant],
+    ctx: Any = None,
+    **kwargs: Any,
+) -> tuple[Any, Any, int, Any]:
+    """Start :func:`run_hub_with_mit_node` in its own process; return ``(process, stop_event, port, stats_queue)``."""
+    import multiprocessing
+
+    ctx = ctx or multiprocessing.get_context("spawn")
+    q, stats, stop = ctx.Queue(), ctx.Queue(), ctx.Event()
+    proc = ctx.Process(
+        target=run_hub_with_mit_node,
+        args=(q, stop, protocol_options, plant_factory),
+        kwargs={**kwargs, "stats_out": stats},
+        name="can-hub-node",
+        daemon=True,
+    )
+    proc.start()
+    port = int(q.get(timeout=20.0))
+    return proc, stop, port, stats

@@ -153,8 +153,19 @@ def run_scenario(
     A failed run keeps every row up to the failure, its manifest says where
     and why, and the error is raised after both are on disk.
     """
-    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, overrides, variant)
     out = Path(out_dir) if out_dir is not None else None
+    if not isinstance(scenario, Scenario):
+        try:
+            scenario = load_scenario(scenario, overrides, variant)
+        except CosimError as exc:
+            if out is not None:
+                write_manifest(
+                    out / "manifest.json",
+                    {"scenario": Path(scenario).stem, "file": str(scenario), "status": "failed", "error": str(exc),
+                     "stage": "load", "versions": package_versions()},
+                )
+            raise
+    scn = scenario
     csv_path = out / "results.csv" if out else None
     manifest_path = out / "manifest.json" if out else None
     sink = CSVSink(csv_path) if out else MemorySink()
@@ -193,7 +204,7 @@ def run_scenario(
             info.status = "failed"
             info.error = str(exc)
         if not info.error:
-            info.error = f"{type(exc).__name__}: {exc}"
+            info.error = str(exc) if isinstance(exc, CosimError) else f"{type(exc).__name__}: {exc}"
         if info.status in ("running", "initialized", "not started"):
             info.status = "failed"
     manifest.update(
