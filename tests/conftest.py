@@ -33,10 +33,19 @@ def exported(fmu_dir):
 
 @pytest.fixture(scope="session")
 def foreign(fmu_dir):
-    """Build a foreign FMU from tests/fmu_sources (pythonfmu or pythonfmu3, not our exporter)."""
+    """Build a foreign FMU from tests/fmu_sources (C with gcc, pythonfmu or pythonfmu3; not our exporter)."""
     cache: dict[str, Path] = {}
 
     def get(name: str) -> Path:
+        if name not in cache and name.startswith("c_"):
+            import sys
+
+            sys.path.insert(0, str(SOURCES))
+            try:
+                from build_c_fmu import build_c_fmu
+            finally:
+                sys.path.remove(str(SOURCES))
+            cache[name] = build_c_fmu(name, fmu_dir / "foreign")
         if name not in cache:
             src = SOURCES / f"{name}.py"
             if name.endswith("3"):

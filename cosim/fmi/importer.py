@@ -296,10 +296,26 @@ class FMUComponent(Component):
         self._inst = fmu.component
         self._in_groups = [(self._set[t], idx, vr, arr, n) for t, idx, vr, arr, n in self._groups(Causality.INPUT, self.u)]
         self._out_groups = [(self._get[t], idx, vr, arr, n, t) for t, idx, vr, arr, n in self._groups(Causality.OUTPUT, self.y)]
-        # fast path: all inputs Real and all outputs Real
-        self._all_real = all(g[5] is PortType.REAL for g in self._out_groups) and all(
-            p.type is PortType.REAL for p in self.input_ports
-        )
+        # Fast path (FMI 2.0, every input and output Real): raw function
+        # pointers without argtypes, called with ctypes objects built once, so
+        # a step costs three foreign calls and two slice copies.
+        self._fast = None
+        if not self.fmi3 and all(p.type is PortType.REAL for p in self.input_ports + self.output_ports):
+            dll = fmu.dll
+            fns = []
+            for name in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"):
+                fn = dll[name]  # a fresh pointer: fmpy's argtype checks stay on its own copy
+                fn.restype = ctypes.c_int
+                fns.append(fn)
+            n_in, n_out = len(self.input_ports), len(self.output_ports)
+            vr_in = (ctypes.c_uint32 * n_in)(*(self._vr[p.name] for p in self.input_ports))
+            vr_out = (ctypes.c_uint32 * n_out)(*(self._vr[p.name] for p in self.output_ports))
+            self._fast = (
+                fns[0], fns[1], fns[2], ctypes.c_void_p(self._inst),
+                vr_in, ctypes.c_size_t(n_in), (ctypes.c_double * n_in)(),
+                vr_out, ctypes.c_size_t(n_out), (ctypes.c_double * n_out)(),
+                {},  # step size [ns] -> c_double [s]
+            )
         self._read_outputs(start_ns)
 
     def _set_knowns(self) -> None:
@@ -342,6 +358,25 @@ class FMUComponent(Component):
                     y[i] = int(arr[k])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        fast = self._fast
+        if fast is not None:
+            set_real, do_step, get_real, inst, vr_in, n_in, v_in, vr_out, n_out, v_out, hs = fast
+            if n_in.value:
+                v_in[:] = self.u
+                st = set_real(inst, vr_in, n_in, v_in)
+                if st > 1:
+                    self._status("fmi2SetReal", st, t_ns)
+            h = hs.get(dt_ns)
+            if h is None:
+                h = hs[dt_ns] = ctypes.c_double(dt_ns / 1e9)
+            st = do_step(inst, ctypes.c_double(t_ns / 1e9), h, 1)
+            if st > 1:
+                self._status("fmi2DoStep", st, t_ns)
+            st = get_real(inst, vr_out, n_out, v_out)
+            if st > 1:
+                self._status("fmi2GetReal", st, t_ns + dt_ns)
+            self.y[:] = v_out[:]  # via a list: slice-assigning the ctypes array itself is 3x slower
+            return
         inst = self._inst
         u = self.u
         fmi3 = self.fmi3

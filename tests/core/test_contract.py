@@ -1,8 +1,10 @@
 """The component contract, run against every runtime of the same component.
 
-Runtimes: the native Python component, our exported FMU of it, and two
-foreign FMUs (FMI 2.0 from pythonfmu and FMI 3.0 from pythonfmu3, written
-without our exporter) implementing the same integrator y' = k u.
+Runtimes: the native Python component, our exported FMU of it, and three
+foreign FMUs written without our exporter that implement the same integrator
+y' = k u: one in C (FMI 2.0, compiled here with gcc), one with pythonfmu
+(FMI 2.0, no units, no dependency information) and one with pythonfmu3
+(FMI 3.0).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from cosim.fmi import FMUComponent
 from cosim.master import Master, System
 from fmus.examples import Gain, Integrator
 
-RUNTIMES = ["native", "exported", "foreign-fmi2", "foreign-fmi3"]
+RUNTIMES = ["native", "exported", "foreign-c", "foreign-fmi2", "foreign-fmi3"]
 
 
 @pytest.fixture(params=RUNTIMES)
@@ -28,6 +30,8 @@ def make_integrator(request, exported, foreign):
             return Integrator(name=name, period_ns=1_000_000)
         if kind == "exported":
             return FMUComponent(exported("integrator"), name=name, period_ns=1_000_000)
+        if kind == "foreign-c":
+            return FMUComponent(foreign("c_integrator"), name=name)
         if kind == "foreign-fmi2":
             return FMUComponent(foreign("foreign_integrator2"), name=name)
         return FMUComponent(foreign("foreign_integrator3"), name=name)
@@ -95,7 +99,7 @@ def test_closed_loop_decay(make_integrator):
     g.set("k", -1.0)
     s.connect("integ.y", "fb.u")
     s.connect("fb.y", "integ.u")
-    if make_integrator.kind.startswith("foreign"):
+    if make_integrator.kind in ("foreign-fmi2", "foreign-fmi3"):
         # foreign FMUs declare no dependencies: the spec says y depends on u,
         # so Gain -> integrator -> Gain is an algebraic loop for the master.
         with pytest.raises(Exception, match="algebraic loop"):
