@@ -102,12 +102,24 @@ def fmpy_hand_loop(fmu: Path) -> tuple[float, float]:
     return wall, outs[-1]
 
 
-def ecospy_loop(fmu: Path) -> float | None:
+def ecospy_loop(fmu: Path) -> tuple[float, float] | None:
+    """The same chain in ecospy (needs Debian's libtbb12); None when it is not installed."""
     try:
-        import ecospy  # noqa: F401
+        from ecospy import EcosSimulation, EcosSimulationStructure
     except Exception:
         return None
-    return None  # wired in the performance-report work (issue 8)
+    ss = EcosSimulationStructure()
+    for i in range(N):
+        ss.add_model(f"c{i}", str(fmu))
+    for i in range(1, N):
+        ss.make_real_connection(f"c{i - 1}::y", f"c{i}::u")
+    ss.add_parameter_set("init", {**{f"c{i}::k": 0.5 for i in range(N)}, "c0::u": 1.0})
+    with EcosSimulation(structure=ss, step_size=PERIOD / 1e9) as sim:
+        sim.init(parameter_set="init")
+        t0 = time.perf_counter()
+        sim.step(TICKS)
+        wall = time.perf_counter() - t0
+        return wall, sim.get_real(f"c{N - 1}::y")
 
 
 def best(fn, *a):
@@ -127,7 +139,7 @@ def main() -> None:
         fm = best(run_master, lambda n: FMUComponent(fmu, name=n, period_ns=PERIOD))
         hand = best(fmpy_hand_loop, fmu)
         own = own_step_cost()
-        eco = ecospy_loop(fmu)
+        eco = best(ecospy_loop, fmu) if ecospy_loop(fmu) is not None else None
     us = lambda w: w / steps * 1e6  # noqa: E731
     print(f"chain of {N} integrators, {TICKS} steps each ({steps} component steps); best of {REPEAT} runs\n")
     print(f"{'path':34s} {'us/comp step':>13s} {'ratio vs fmpy loop':>19s} {'target':>16s}")
@@ -136,7 +148,10 @@ def main() -> None:
     print(f"{'cosim master, native path':34s} {us(nat[0]):13.2f} {nat[0] / hand[0]:19.2f} {'<= 1.00 us':>16s}")
     print(f"{'  of which component _do_step':34s} {own * 1e6:13.2f}")
     print(f"{'  master overhead (native)':34s} {us(nat[0]) - own * 1e6:13.2f}")
-    print(f"{'ecospy':34s} {'not installed' if eco is None else f'{us(eco):13.2f}':>13s}")
+    if eco is None:
+        print(f"{'ecospy (C++ master)':34s} {'not installed':>13s}")
+    else:
+        print(f"{'ecospy (C++ master)':34s} {us(eco[0]):13.2f} {eco[0] / hand[0]:19.2f}   (Jacobi: y = {eco[2]:.12g})")
     same = abs(nat[2][0] - fm[2][0]) < 1e-12 and abs(fm[2][0] - hand[2]) < 1e-12
     print(f"\nfinal outputs agree across paths: {same} ({nat[2][0]:.12g}, {fm[2][0]:.12g}, {hand[2]:.12g})")
 
