@@ -28,11 +28,14 @@ Timing semantics (each sentence is pinned by a test in
    change.
 5. Within a step the inputs are held constant (zero-order hold); after the
    step the component's outputs are those at t + P.
-6. A recorded row at time t holds each signal's held value: the output at the
-   last step boundary at or before t. The last row is at the stop time.
+6. A recorded row at time t holds each output's held value (the output at
+   the last step boundary at or before t) and each input's value for the
+   step of its component that runs at t (the step that started last at or
+   before t). Rows are written after the tick's steps; the last row is at
+   the stop time.
 7. After every step the outputs are checked: a NaN or Inf stops the run with
    an error that names the component, the output, the time and the value.
-   Every row recorded before the failing tick is kept.
+   Every row recorded before is kept, and so is the failing tick's row.
 """
 
 from __future__ import annotations
@@ -257,8 +260,6 @@ class Master:
                 snaps, ops = slots[k % n_slots]
                 for h, y in snaps:
                     h[:] = y
-                if k % rec_every == 0:
-                    self._emit(t)
                 for name, comp, do_step, dt, copies, stims, y in ops:
                     for du, di, sl, si in copies:
                         du[di] = sl[si]
@@ -272,6 +273,8 @@ class Master:
                     if not isfinite(sum(y)):
                         comp.check_outputs_finite()
                 steps += len(ops)
+                if k % rec_every == 0:
+                    self._emit(t)
                 if progress is not None and k % prog_every == 0:
                     progress(t, stop_ns)
             t = n_ticks * base
@@ -285,6 +288,11 @@ class Master:
                 progress(t, stop_ns)
         except BaseException as exc:
             info.reached_ns = k * base
+            if k % rec_every == 0 and self._initialized:
+                try:  # the failing tick's row: outputs at t are valid (held)
+                    self._emit(k * base)
+                except Exception:
+                    pass
             info.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
             info.failed_component = name
             msg = str(exc)

@@ -154,3 +154,13 @@ def test_period_that_does_not_fit_the_stop_time_is_an_error():
     s, _ = _system(("ca", "cb"), {"ca": FAST, "cb": SLOW})
     with pytest.raises(SystemError_, match=r"component cb: period 12500000 ns does not fit the stop time 20000000 ns"):
         Master(s).run(20_000_000)
+
+
+def test_recorded_inputs_hold_the_value_of_the_running_step():
+    """Sentence 6: an input in a row at t is what its component was given for the step running at t."""
+    s, c = _system(("cfast", "tslow"), {"cfast": FAST, "tslow": SLOW})
+    s.connect("cfast.y", "tslow.u")
+    m = Master(s, record=["tslow.u"], record_interval_ns=FAST)
+    m.run(2 * SLOW)
+    expected = [float((t // SLOW) * SLOW // FAST) for t in range(0, 2 * SLOW, FAST)]
+    assert [r[1][0] for r in m.rows[:-1]] == expected

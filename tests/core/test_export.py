@@ -1,0 +1,73 @@
+"""Exported FMUs: complete modelDescription, fmpy validate, fmpy's own simulate_fmu."""
+
+from __future__ import annotations
+
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from cosim.cli import main
+from cosim.fmi.export import validate_fmu
+
+
+@pytest.mark.parametrize("name", ["msd_plant", "pd_position", "gain", "integrator"])
+def test_exported_fmu_validates(name, exported):
+    fmu = exported(name)
+    assert validate_fmu(fmu) == []
+
+
+def test_model_description_is_complete(exported):
+    root = ET.fromstring(zipfile.ZipFile(exported("pd_position")).read("modelDescription.xml"))
+    units = {u.get("name") for u in root.find("UnitDefinitions")}
+    assert units == {"m", "m/s", "N", "N/m", "N.s/m"}
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    by_name = {v.get("name"): v for v in variables}
+    assert {n: v.find("Real").get("unit") for n, v in by_name.items()} == {
+        "x_ref": "m", "x": "m", "v": "m/s", "F": "N", "kp": "N/m", "kd": "N.s/m", "F_max": "N"
+    }
+    assert by_name["kp"].find("Real").get("min") == "0.0"
+    outputs = root.find("ModelStructure/Outputs").findall("Unknown")
+    # F (index 4) depends directly on x_ref, x, v (indices 1, 2, 3)
+    assert [(u.get("index"), u.get("dependencies")) for u in outputs] == [("4", "1 2 3")]
+    assert [u.get("index") for u in root.find("ModelStructure/InitialUnknowns")] == ["4"]
+    dexp = root.find("DefaultExperiment")
+    assert float(dexp.get("stepSize")) == 0.0125
+
+
+def test_state_only_outputs_declare_no_dependencies(exported):
+    root = ET.fromstring(zipfile.ZipFile(exported("msd_plant")).read("modelDescription.xml"))
+    deps = [u.get("dependencies") for u in root.find("ModelStructure/Outputs")]
+    assert deps == ["", ""]
+
+
+def test_exported_fmu_runs_in_fmpy_simulate_fmu(exported):
+    """fmpy's own master, not ours: the mass-spring-damper under a constant force."""
+    from fmpy import simulate_fmu
+
+    res = simulate_fmu(
+        str(exported("msd_plant")), stop_time=2.0, step_size=0.00125,
+        start_values={"F": 10.0, "mass": 1.0, "stiffness": 100.0, "damping": 2.0},
+    )
+    t = res["time"]
+    # closed form: x = F/k (1 - e^{-zeta w t}(cos wd t + zeta/sqrt(1-zeta^2) sin wd t))
+    w, zeta = 10.0, 0.1
+    wd = w * np.sqrt(1 - zeta**2)
+    x = 0.1 * (1 - np.exp(-zeta * w * t) * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t)))
+    assert_allclose(res["x"], x, atol=1e-12)
+
+
+def test_cosim_export_command(tmp_path, capsys):
+    assert main(["export", "gain", "-o", str(tmp_path)]) == 0
+    assert (tmp_path / "gain.fmu").is_file()
+    assert "no problems" in capsys.readouterr().out
+
+
+def test_cosim_info_lists_ports_with_units(exported, capsys):
+    assert main(["info", str(exported("pd_position"))]) == 0
+    out = capsys.readouterr().out
+    assert "FMI 2.0" in out
+    line = next(ln for ln in out.splitlines() if ln.startswith("kd "))
+    assert line.split()[:4] == ["kd", "parameter", "Real", "N.s/m"]
