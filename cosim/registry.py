@@ -23,10 +23,34 @@ from .errors import ScenarioError
 __all__ = ["register", "known_components", "resolve_class", "is_fmu_spec"]
 
 _BUILTINS: dict[str, str] = {
+    # examples with closed-form behaviour
     "msd_plant": "fmus.examples:MassSpringDamper",
     "pd_position": "fmus.examples:PDPositionController",
     "gain": "fmus.examples:Gain",
     "integrator": "fmus.examples:Integrator",
+    # robot plants (Exudyn)
+    "llrr2": "fmus.plant:LLRR2Plant",
+    "llrr2_human": "fmus.plant:LLRR2HumanPlant",
+    "wllrr4": "fmus.plant:WLLRR4Plant",
+    "wllrr4_human": "fmus.plant:WLLRR4HumanPlant",
+    # the simulated person
+    "human_leg": "fmus.human_leg:HumanLeg",
+    "two_leg_human": "fmus.human_leg:TwoLegHuman",
+    "gait_intention": "fmus.human_leg:GaitIntention",
+    # interaction layer (80 Hz): task space (ankle) and joint space
+    "am": "fmus.interaction:AdmittanceTask",
+    "tda": "fmus.interaction:TDATask",
+    "htda": "fmus.interaction:HTDATask",
+    "am_joint": "fmus.interaction:AdmittanceJoint",
+    "tda_joint": "fmus.interaction:TDAJoint",
+    "virtual_interaction_force": "fmus.interaction:VirtualInteractionForce",
+    # assistance and tracking layer (800 Hz), TD-MACCS parts, safety
+    "hybrid": "fmus.assistance:HybridController",
+    "pd_joint": "fmus.assistance:PDJointController",
+    "ladrc": "fmus.assistance:LADRCController",
+    "dmp_gait": "fmus.assistance:DMPGaitGenerator",
+    "regulator": "fmus.assistance:Regulator",
+    "supervisor": "fmus.assistance:SafetySupervisor",
 }
 
 
