@@ -210,3 +210,11 @@ def test_console_script_and_debug_traceback(tmp_path):
     assert "Traceback" not in r.stderr
     r = subprocess.run([str(exe), "--debug", "run", str(path), "--quiet", "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" in r.stderr
+
+
+def test_fmu_discard_mid_run(foreign, tmp_path, capsys):
+    text = fmu_scenario(foreign("c_integrator"), "[components.f.parameters]\ndiscard_at = 0.0105\n")
+    rc, _, err = run_cli(capsys, "run", str(scenario(tmp_path, text)), "--out", str(tmp_path / "o"), "--quiet")
+    assert rc == 2
+    assert "FMU f (c_integrator.fmu): fmi2DoStep returned discard at t=0.011 s" in one_line_error(err)
+    assert len(read_csv(tmp_path / "o" / "results.csv")["time"]) == 12

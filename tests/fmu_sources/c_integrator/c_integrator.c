@@ -1,12 +1,13 @@
 /* A foreign FMI 2.0 co-simulation FMU in C: y' = k u with u held over the step.
- * Value references: 0 u (input), 1 y (output), 2 k (parameter), 3 y0 (parameter).
+ * Value references: 0 u (input), 1 y (output), 2 k, 3 y0, 4 discard_at (parameters):
+ * from t >= discard_at, fmi2DoStep returns fmi2Discard (for error-handling tests).
  * Built from source by tests/fmu_sources/build_c_fmu.py with the FMI headers
  * that fmpy ships; used by the contract tests and the master benchmark. */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
-typedef struct { double u, y, k, y0; int initialized; } Instance;
+typedef struct { double u, y, k, y0, discard_at; int initialized; } Instance;
 
 const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char* fmi2GetVersion(void) { return fmi2Version; }
@@ -17,6 +18,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (type != fmi2CoSimulation) return NULL;
     Instance* m = (Instance*)calloc(1, sizeof(Instance));
     m->k = 1.0;
+    m->discard_at = 1e300;
     return m;
 }
 void fmi2FreeInstance(fmi2Component c) { free(c); }
@@ -27,7 +29,7 @@ fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) { Instance* m = c; m->u = m->y = m->y0 = 0; m->k = 1; return fmi2OK; }
 
 static double* ref(Instance* m, fmi2ValueReference vr) {
-    switch (vr) { case 0: return &m->u; case 1: return &m->y; case 2: return &m->k; case 3: return &m->y0; default: return NULL; }
+    switch (vr) { case 0: return &m->u; case 1: return &m->y; case 2: return &m->k; case 3: return &m->y0; case 4: return &m->discard_at; default: return NULL; }
 }
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     for (size_t i = 0; i < n; i++) { double* p = ref(c, vr[i]); if (!p) return fmi2Error; v[i] = *p; }
@@ -55,6 +57,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Instance* m = c;
     if (!m->initialized || h <= 0) return fmi2Error;
+    if (t >= m->discard_at) return fmi2Discard;
     m->y += m->k * m->u * h;
     return fmi2OK;
 }
