@@ -1,41 +1,23 @@
 """The multi-rate co-simulation master.
 
-Timing semantics (each sentence is pinned by a test in
-``tests/master/test_master_semantics.py``):
+The timing semantics are written in docs/master.md; each sentence there is
+pinned by a test in tests/master/test_master_semantics.py. In short:
 
-1. Time is an integer count of nanoseconds. The base tick is the gcd of all
-   component periods; tick k is at ``t = k * base``. A component with period
-   P is due at every tick where ``t % P == 0`` and is then stepped from t to
-   t + P.
-2. At the start of each tick, before any component steps, the master takes a
-   snapshot of the outputs of every component that is due: the *held* value,
-   the component's output at the last step boundary at or before t.
-3. The components due at a tick are stepped one after another in the
-   stepping order (topological order of the feedthrough graph, ties broken by
-   the order of declaration).
-4. Before a component steps, each connected input is set:
-
-   * Gauss-Seidel (default), source of the same period: the source's current
-     output. If the source comes earlier in the order it has already stepped
-     at this tick and offers its output at t + P; otherwise its output at t.
-   * Between different periods (in either method): the held value. A slow
-     component's output at t_k is thus held (zero-order hold) for the fast
-     ones over [t_k, t_k + P_slow); a slow component sees a fast output as
-     sampled at its own step start t_k.
-   * Jacobi: every input sees the held value (outputs at t).
-
-   A stimulus is evaluated at the step start t [s]; fixed input values never
-   change.
-5. Within a step the inputs are held constant (zero-order hold); after the
-   step the component's outputs are those at t + P.
-6. A recorded row at time t holds each output's held value (the output at
-   the last step boundary at or before t) and each input's value for the
-   step of its component that runs at t (the step that started last at or
-   before t). Rows are written after the tick's steps; the last row is at
-   the stop time.
-7. After every step the outputs are checked: a NaN or Inf stops the run with
-   an error that names the component, the output, the time and the value.
-   Every row recorded before is kept, and so is the failing tick's row.
+1. Integer-nanosecond time; base tick = gcd of the periods; a component of
+   period P is due when t % P == 0 and steps from t to t + P.
+2. At each tick start the outputs of the due components are snapshotted
+   (the *held* values).
+3. Due components step in topological order of the feedthrough graph (ties:
+   declaration order).
+4. Inputs: Gauss-Seidel between equal periods reads the source's current
+   output; between different periods, and always under Jacobi, the held
+   value (zero-order hold slow -> fast, sampling at the step start
+   fast -> slow). Stimuli are evaluated at the step start.
+5. Inputs are held constant during a step.
+6. A row at t holds held outputs and the inputs of the steps running at t;
+   the last row is at the stop time.
+7. NaN/Inf outputs stop the run naming component, output, time and value;
+   rows already recorded are kept.
 """
 
 from __future__ import annotations
