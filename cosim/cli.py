@@ -83,8 +83,11 @@ def cmd_run(args) -> int:
     if m.get("fmu_checksums"):
         print(f"FMUs       {', '.join(m['fmu_checksums'])}")
     verdicts = m.get("verdicts") or []
+    if verdicts:
+        print("criteria")
     for v in verdicts:
-        print(f"  [{'PASS' if v['passed'] else 'FAIL'}] {v['criterion']}  ({v.get('detail', '')})")
+        why = v.get("error") or v.get("detail", "")
+        print(f"  [{'PASS' if v['passed'] else 'FAIL'}] {v['criterion']}  ({why})")
     if result.csv_path and result.csv_path.is_file():
         print(f"results    {result.csv_path}  ({m['rows']} rows)")
     print(f"manifest   {result.manifest_path}")

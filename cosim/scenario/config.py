@@ -55,7 +55,7 @@ from ..timebase import hz_to_period_ns, seconds_to_ns
 
 __all__ = ["Scenario", "ComponentSpec", "RecordSpec", "load_scenario", "parse_scenario", "apply_overrides", "EDGE_UNITS"]
 
-TOP_KEYS = {"scenario", "components", "connections", "inputs", "stimuli", "record", "criteria", "variants", "sweep", "hil", "report"}
+TOP_KEYS = {"scenario", "components", "connections", "inputs", "stimuli", "record", "metrics", "criteria", "variants", "repeat", "sweep", "hil", "report"}
 SCENARIO_KEYS = {"name", "description", "stop_time", "method", "seed", "paper"}
 COMPONENT_KEYS = {"type", "period", "rate_hz", "parameters", "fmu", "description"}
 RECORD_KEYS = {"signals", "interval", "format"}
@@ -113,8 +113,11 @@ class Scenario:
     inputs: dict[str, Any]
     stimuli: tuple[tuple[str, dict], ...]
     record: RecordSpec
-    criteria: tuple[dict, ...]
+    criteria: tuple  # of cosim.scenario.criteria.Criterion
+    metrics: dict  # name -> cosim.scenario.criteria.MetricDef
     variants: dict[str, dict]
+    repeat: dict[str, list]
+    report: dict
     sweep: dict
     raw: dict = field(repr=False)
 
@@ -291,9 +294,19 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         raise ScenarioError(f"{_where(src, 'record.format')} = {fmt!r}: only csv is supported")
     record = RecordSpec(tuple(signals) if signals is not None else None, interval_ns, fmt)
 
+    from .criteria import parse_criteria, parse_metrics
+
+    metrics = parse_metrics(raw.get("metrics", {}), src)
     criteria = raw.get("criteria", [])
     if not isinstance(criteria, list) or not all(isinstance(c, dict) for c in criteria):
         raise ScenarioError(f"{_where(src, 'criteria')}: expected an array of tables ([[criteria]])")
+    criteria = parse_criteria(criteria, src, set(metrics), set(variants))
+    repeat = raw.get("repeat", {})
+    if not isinstance(repeat, dict) or not all(isinstance(v, list) and v for v in repeat.values()):
+        raise ScenarioError(f"{_where(src, 'repeat')}: expected a table of \"dotted.key\" = [values, ...]")
+    report = raw.get("report", {})
+    if not isinstance(report, dict):
+        raise ScenarioError(f"{_where(src, 'report')}: expected a table")
     sweep = raw.get("sweep", {})
     if not isinstance(sweep, dict):
         raise ScenarioError(f"{_where(src, 'sweep')}: expected a table")
@@ -311,7 +324,10 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         stimuli=tuple(stimuli),
         record=record,
         criteria=tuple(criteria),
+        metrics=metrics,
         variants=variants,
+        repeat=_flatten(repeat),
+        report=report,
         sweep=sweep,
         raw=raw,
     )

@@ -14,7 +14,7 @@ from ..fmi.importer import FMUComponent
 from ..master import Master, RunInfo, System
 from ..registry import is_fmu_spec, resolve_class
 from .config import EDGE_UNITS, Scenario, load_scenario
-from .recorder import CSVSink, MemorySink, package_versions, write_manifest
+from .recorder import CSVSink, MemorySink, package_versions, read_csv, write_manifest
 from .stimuli import make_stimulus
 
 __all__ = ["build_system", "run_scenario", "RunResult", "exported_fmu"]
@@ -122,6 +122,23 @@ def build_system(scn: Scenario, fmu: bool = False) -> tuple[System, dict[str, st
     return system, checksums
 
 
+def _judge_run(scn: Scenario, data, info: RunInfo, variant: str | None):
+    """Metrics and per-run verdicts; a run that did not complete fails every criterion."""
+    from .criteria import Verdict, compute_metrics, evaluate_run
+
+    label = scn.label
+    per_run = [c for c in scn.criteria if not c.across and (c.variants is None or variant in c.variants)]
+    if info.status != "completed" or data is None:
+        why = f"run {info.status}: {info.error}" if info.error else f"run {info.status}"
+        return {}, [Verdict(c.name, False, variant, error=why) for c in per_run]
+    try:
+        values = compute_metrics(scn.metrics, data, label)
+    except CosimError as exc:
+        return {}, [Verdict(c.name, False, variant, error=str(exc)) for c in per_run]
+    safe = {k: (float(v) if getattr(v, "ndim", 0) == 0 else [float(x) for x in v]) for k, v in values.items()}
+    return safe, evaluate_run(list(scn.criteria), data, values, variant, label)
+
+
 @dataclass
 class RunResult:
     scenario: Scenario
@@ -131,6 +148,8 @@ class RunResult:
     manifest_path: Path | None
     manifest: dict[str, Any]
     data: dict | None = field(default=None, repr=False)
+    metrics: dict = field(default_factory=dict)
+    verdicts: list = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -224,8 +243,6 @@ def run_scenario(
             "rows": getattr(sink, "rows_written", len(getattr(sink, "rows", []))),
         }
     )
-    if manifest_path:
-        write_manifest(manifest_path, manifest)
     data = None
     if isinstance(sink, MemorySink):
         import numpy as np
@@ -233,7 +250,15 @@ def run_scenario(
         arr = np.array(sink.rows, dtype=float).reshape(len(sink.rows), len(sink.names))
         data = {"time": np.array(sink.times, dtype=float) / 1e9}
         data.update({n: arr[:, i] for i, n in enumerate(sink.names)})
+    elif csv_path is not None and csv_path.is_file() and master is not None:
+        data = read_csv(csv_path)
+    metric_values, verdicts = _judge_run(scn, data, info, variant)
+    manifest["metrics"] = metric_values
+    manifest["verdicts"] = [v.as_dict() for v in verdicts]
+    if manifest_path:
+        write_manifest(manifest_path, manifest)
     result = RunResult(scn, info, out, csv_path, manifest_path, manifest, data)
+    result.metrics, result.verdicts = metric_values, verdicts
     if error is not None and raise_on_error:
         raise error
     return result

@@ -1,0 +1,356 @@
+"""Acceptance criteria and metrics: small expressions over recorded signals.
+
+A scenario defines named metrics and criteria::
+
+    [metrics]
+    peak_cuff = "max(abs(plant.F_cuff_calf_n))"
+    epud_x = "epud(interaction.F_int_x, interaction.deformation_x)"
+
+    [[criteria]]
+    name = "cuff force below 80 N"
+    expect = "peak_cuff < 80"
+
+    [[criteria]]
+    name = "HTDA lowers the constraint force against TDA"
+    expect = "cfp['htda'] < cfp['tda']"          # across variants
+
+    [[criteria]]
+    name = "EPUD reduction (hip), TDA vs AM"
+    value = "100 * (1 - epud_hip['tda'] / epud_hip['am'])"
+    paper = 15.85                                   # the paper's number
+    tolerance = 2.0                                 # absolute, same unit as value
+
+Expressions are a safe subset of Python parsed with :mod:`ast`: numbers,
+signals ``component.port`` (numpy arrays of the recorded rows), ``time``,
+``dt`` (the record interval [s]), metric names, ``m['variant']`` to take a
+metric of another variant, arithmetic, comparisons, ``and``/``or``/``not``,
+and the functions of :data:`FUNCTIONS` (reductions and the papers' metrics
+of :mod:`cosim.analysis.metrics`). Anything else is rejected when the
+scenario is loaded, with a message naming the criterion.
+
+A criterion restricted to some variants says ``variants = ["htda"]``; one
+that uses ``m['variant']`` is evaluated once, over all variants; any other is
+evaluated for each variant.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from ..analysis import metrics as _m
+from ..errors import ScenarioError
+
+__all__ = ["Criterion", "MetricDef", "parse_criteria", "parse_metrics", "evaluate_run", "evaluate_across", "Verdict", "FUNCTIONS"]
+
+
+def _final(x):
+    return float(np.asarray(x)[-1])
+
+
+def _initial(x):
+    return float(np.asarray(x)[0])
+
+
+def _rms(x):
+    a = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(a * a)))
+
+
+def _window(x, t, t0, t1):
+    x, t = np.asarray(x), np.asarray(t)
+    sel = (t >= t0) & (t <= t1)
+    if not sel.any():
+        raise ScenarioError(f"window [{t0}, {t1}] s contains no recorded sample")
+    return x[sel]
+
+
+FUNCTIONS: dict[str, Callable] = {
+    "max": lambda x, *rest: float(np.max(x)) if not rest else max(float(np.max(x)), *map(float, rest)),
+    "min": lambda x, *rest: float(np.min(x)) if not rest else min(float(np.min(x)), *map(float, rest)),
+    "abs": np.abs,
+    "mean": lambda x: float(np.mean(x)),
+    "std": lambda x: float(np.std(x)),
+    "rms": _rms,
+    "sum": lambda x: float(np.sum(x)),
+    "final": _final,
+    "initial": _initial,
+    "all": lambda x: bool(np.all(x)),
+    "any": lambda x: bool(np.any(x)),
+    "count": lambda x: int(np.count_nonzero(x)),
+    "sqrt": np.sqrt,
+    "hypot": np.hypot,
+    "deg": np.degrees,
+    "window": _window,
+    "ptp": lambda x: float(np.ptp(x)),
+    "epud": _m.epud,
+    "dsj_amplitude": _m.dsj_amplitude,
+    "dsj_range": _m.dsj_range,
+    "sat": _m.sat,
+    "cfp": _m.cfp,
+    "nrmsd": _m.nrmsd,
+    "nrmste": _m.nrmste,
+    "rmstd": _m.rmstd,
+    "aws": _m.aws,
+}
+
+_ALLOWED = (
+    ast.Expression, ast.BinOp, ast.UnaryOp, ast.BoolOp, ast.Compare, ast.Call, ast.Name, ast.Attribute,
+    ast.Constant, ast.Load, ast.Subscript, ast.Tuple, ast.List,
+    ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.Mod, ast.USub, ast.UAdd, ast.Not, ast.And, ast.Or,
+    ast.Lt, ast.LtE, ast.Gt, ast.GtE, ast.Eq, ast.NotEq, ast.BitAnd, ast.BitOr, ast.Invert,
+)
+
+
+@dataclass(frozen=True)
+class Expr:
+    """A checked expression with the signals, metrics and variants it uses."""
+
+    text: str
+    code: Any
+    signals: frozenset[str]
+    names: frozenset[str]
+    variant_refs: frozenset[str]
+
+
+def compile_expr(text: str, where: str) -> Expr:
+    if not isinstance(text, str) or not text.strip():
+        raise ScenarioError(f"{where}: expected an expression string, got {text!r}")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ScenarioError(f"{where}: malformed expression {text!r}: {exc.msg}") from exc
+    signals, names, variants = set(), set(), set()
+    for node in ast.walk(tree):
+        if not isinstance(node, _ALLOWED):
+            raise ScenarioError(f"{where}: {type(node).__name__} is not allowed in {text!r}")
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+                fn = ast.unparse(node.func)
+                raise ScenarioError(f"{where}: unknown function {fn!r} in {text!r}; known: {', '.join(sorted(FUNCTIONS))}")
+            if node.keywords:
+                raise ScenarioError(f"{where}: keyword arguments are not allowed in {text!r}")
+        if isinstance(node, ast.Attribute):
+            if not isinstance(node.value, ast.Name):
+                raise ScenarioError(f"{where}: {ast.unparse(node)!r} is not a component.port signal")
+            signals.add(f"{node.value.id}.{node.attr}")
+        if isinstance(node, ast.Subscript):
+            sl = node.slice
+            if not (isinstance(node.value, ast.Name) and isinstance(sl, ast.Constant) and isinstance(sl.value, str)):
+                raise ScenarioError(f"{where}: only metric['variant'] subscripts are allowed, not {ast.unparse(node)!r}")
+            variants.add(sl.value)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name) and node.id not in FUNCTIONS:
+            names.add(node.id)
+    # component names of signals are Names too; drop them
+    comp_names = {s.split(".")[0] for s in signals}
+    names -= comp_names
+    return Expr(text, compile(tree, where, "eval"), frozenset(signals), frozenset(names), frozenset(variants))
+
+
+@dataclass(frozen=True)
+class MetricDef:
+    name: str
+    expr: Expr
+
+
+@dataclass(frozen=True)
+class Criterion:
+    name: str
+    expect: Expr | None = None
+    value: Expr | None = None
+    paper: float | None = None
+    tolerance: float | None = None
+    unit: str = ""
+    variants: tuple[str, ...] | None = None
+    description: str = ""
+    source: str = "paper"
+
+    @property
+    def across(self) -> bool:
+        e = self.expect or self.value
+        return bool(e.variant_refs)
+
+
+@dataclass
+class Verdict:
+    criterion: str
+    passed: bool
+    variant: str | None = None
+    value: Any = None
+    detail: str = ""
+    error: str = ""
+    paper: float | None = None
+    tolerance: float | None = None
+
+    def as_dict(self) -> dict:
+        return {k: (v if not isinstance(v, np.generic) else v.item()) for k, v in self.__dict__.items()}
+
+
+CRITERION_KEYS = {"name", "expect", "value", "paper", "reference", "tolerance", "unit", "variants", "description"}
+
+
+def parse_metrics(table: dict, src: str) -> dict[str, MetricDef]:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"scenario {src}: metrics: expected a table of name = \"expression\"")
+    out = {}
+    for name, text in table.items():
+        if not name.isidentifier() or name in FUNCTIONS or name in ("time", "dt"):
+            raise ScenarioError(f"scenario {src}: metrics.{name}: not a usable metric name")
+        out[name] = MetricDef(name, compile_expr(text, f"scenario {src}: metrics.{name}"))
+    return out
+
+
+def parse_criteria(items: list, src: str, metric_names: set[str], variant_names: set[str]) -> list[Criterion]:
+    out = []
+    for i, c in enumerate(items):
+        where = f"scenario {src}: criteria[{i}]"
+        if not isinstance(c, dict):
+            raise ScenarioError(f"{where}: expected a table")
+        unknown = sorted(set(c) - CRITERION_KEYS)
+        if unknown:
+            raise ScenarioError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(CRITERION_KEYS))}")
+        name = c.get("name") or f"criterion {i}"
+        where = f"scenario {src}: criterion {name!r}"
+        if ("expect" in c) == ("value" in c):
+            raise ScenarioError(f"{where}: give either expect = \"boolean expression\" or value = ... with paper and tolerance")
+        expect = compile_expr(c["expect"], where) if "expect" in c else None
+        value = compile_expr(c["value"], where) if "value" in c else None
+        paper = tol = None
+        if value is not None:
+            if ("paper" in c) == ("reference" in c) or "tolerance" not in c:
+                raise ScenarioError(
+                    f"{where}: a value criterion needs paper = <number> (a paper's value) or reference = <number>, "
+                    "and tolerance = <number>"
+                )
+            paper, tol = c.get("paper", c.get("reference")), c["tolerance"]
+            for k, v in (("paper", paper), ("tolerance", tol)):
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise ScenarioError(f"{where}: {k} = {v!r} must be a number")
+            if tol < 0:
+                raise ScenarioError(f"{where}: tolerance = {tol!r} must not be negative")
+        e = expect or value
+        unknown_names = sorted(e.names - metric_names - {"time", "dt"})
+        if unknown_names:
+            raise ScenarioError(f"{where}: unknown name {unknown_names[0]!r} (metrics: {', '.join(sorted(metric_names)) or 'none'})")
+        bad_var = sorted(e.variant_refs - variant_names)
+        if bad_var:
+            raise ScenarioError(f"{where}: unknown variant {bad_var[0]!r}; variants: {', '.join(sorted(variant_names)) or 'none'}")
+        vs = c.get("variants")
+        if vs is not None:
+            if not isinstance(vs, list) or not all(isinstance(v, str) for v in vs):
+                raise ScenarioError(f"{where}: variants must be a list of variant names")
+            bad = sorted(set(vs) - variant_names)
+            if bad:
+                raise ScenarioError(f"{where}: unknown variant {bad[0]!r}; variants: {', '.join(sorted(variant_names)) or 'none'}")
+        source = "paper" if "paper" in c else "reference"
+        out.append(Criterion(name, expect, value, paper, tol, c.get("unit", ""), tuple(vs) if vs else None, c.get("description", ""), source))
+    return out
+
+
+class _Comp:
+    def __init__(self, name: str, data: dict[str, np.ndarray]):
+        self._name, self._data = name, data
+
+    def __getattr__(self, port: str):
+        key = f"{self._name}.{port}"
+        try:
+            return self._data[key]
+        except KeyError:
+            raise ScenarioError(f"signal {key} was not recorded (add it to [record] signals)") from None
+
+
+def _namespace(data: dict[str, np.ndarray], metrics: dict[str, Any]) -> dict[str, Any]:
+    ns: dict[str, Any] = dict(FUNCTIONS)
+    comps = {k.split(".")[0] for k in data if "." in k}
+    for c in comps:
+        ns[c] = _Comp(c, data)
+    t = data.get("time")
+    ns["time"] = t
+    ns["dt"] = float(t[1] - t[0]) if t is not None and len(t) > 1 else float("nan")
+    ns.update(metrics)
+    return ns
+
+
+def _eval(expr: Expr, ns: dict) -> Any:
+    return eval(expr.code, {"__builtins__": {}}, ns)  # noqa: S307 - the tree was checked in compile_expr
+
+
+def check_signals(expr: Expr, data: dict[str, np.ndarray], where: str) -> None:
+    missing = sorted(s for s in expr.signals if s not in data)
+    if missing:
+        raise ScenarioError(f"{where}: signal {missing[0]} was not recorded (add it to [record] signals)")
+
+
+def compute_metrics(defs: dict[str, MetricDef], data: dict[str, np.ndarray], src: str) -> dict[str, Any]:
+    """Evaluate every metric of one run (metrics may use earlier metrics)."""
+    values: dict[str, Any] = {}
+    for name, d in defs.items():
+        where = f"scenario {src}: metrics.{name}"
+        check_signals(d.expr, data, where)
+        try:
+            v = _eval(d.expr, _namespace(data, values))
+        except ScenarioError:
+            raise
+        except Exception as exc:
+            raise ScenarioError(f"{where}: {type(exc).__name__}: {exc}") from exc
+        values[name] = float(v) if np.ndim(v) == 0 and not isinstance(v, bool) else v
+    return values
+
+
+def _judge(c: Criterion, v: Any, variant: str | None) -> Verdict:
+    if c.expect is not None:
+        ok = bool(np.all(v))
+        return Verdict(c.name, ok, variant, value=bool(ok), detail=c.expect.text)
+    value = float(v)
+    ok = math.isfinite(value) and abs(value - c.paper) <= c.tolerance
+    detail = f"{value:.4g} vs {c.source} {c.paper:g} +- {c.tolerance:g}{(' ' + c.unit) if c.unit else ''}"
+    return Verdict(c.name, ok, variant, value=value, detail=detail, paper=c.paper, tolerance=c.tolerance)
+
+
+def evaluate_run(criteria: list[Criterion], data: dict, metrics: dict, variant: str | None, src: str) -> list[Verdict]:
+    """Per-run criteria (those without m['variant'] references) for one run."""
+    out = []
+    for c in criteria:
+        if c.across or (c.variants is not None and variant not in c.variants):
+            continue
+        e = c.expect or c.value
+        try:
+            check_signals(e, data, f"scenario {src}: criterion {c.name!r}")
+            out.append(_judge(c, _eval(e, _namespace(data, metrics)), variant))
+        except Exception as exc:
+            out.append(Verdict(c.name, False, variant, error=str(exc), detail=e.text))
+    return out
+
+
+class _ByVariant:
+    def __init__(self, name: str, values: dict[str, dict]):
+        self.name, self.values = name, values
+
+    def __getitem__(self, variant: str):
+        try:
+            return self.values[variant][self.name]
+        except KeyError:
+            raise ScenarioError(f"metric {self.name} has no value for variant {variant!r} (did that run fail?)") from None
+
+
+def evaluate_across(criteria: list[Criterion], metrics_by_variant: dict[str, dict], src: str) -> list[Verdict]:
+    """Criteria that compare variants (``cfp['htda'] < cfp['tda']``)."""
+    out = []
+    names = {n for m in metrics_by_variant.values() for n in m}
+    ns: dict[str, Any] = dict(FUNCTIONS)
+    ns.update({n: _ByVariant(n, metrics_by_variant) for n in names})
+    for c in criteria:
+        if not c.across:
+            continue
+        e = c.expect or c.value
+        try:
+            out.append(_judge(c, _eval(e, ns), None))
+        except Exception as exc:
+            out.append(Verdict(c.name, False, None, error=str(exc), detail=e.text))
+    return out
+

@@ -1,0 +1,220 @@
+"""``cosim validate``: many scenarios -> verdict table, JUnit XML, HTML report with figures.
+
+For each scenario file, every variant (``[variants.NAME]``, or the scenario
+itself when it has none) is run once per repetition (``[repeat]``: dotted
+keys with lists of values, e.g. seeds or subject presets; the product of the
+lists). Per run: metrics and per-run criteria. Per variant: the mean and
+standard error of each metric over the repetitions, and, between variants,
+a paired t-test per metric when there are at least two repetitions. Then the
+criteria that compare variants, evaluated on the means.
+
+A scenario that cannot be loaded, a criterion that is malformed or names a
+signal that was not recorded, and a run that fails mid-way are all reported
+as failed (with the reason), never silently missing.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import time as _time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import CosimError, ScenarioError
+from .config import Scenario, load_scenario
+from .criteria import Verdict, evaluate_across
+from .runner import RunResult, run_scenario
+
+__all__ = ["validate", "ScenarioOutcome", "collect_scenarios"]
+
+
+@dataclass
+class ScenarioOutcome:
+    path: Path
+    name: str = ""
+    description: str = ""
+    error: str = ""
+    runs: list[tuple[str, dict, RunResult]] = field(default_factory=list)  # (variant, repetition, result)
+    verdicts: list[Verdict] = field(default_factory=list)
+    summary: dict[str, dict[str, dict]] = field(default_factory=dict)  # variant -> metric -> {mean, se, n}
+    paired: dict[str, dict[str, float]] = field(default_factory=dict)  # "a vs b" -> metric -> p
+    figures: list[Path] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    scenario: Scenario | None = None
+
+    @property
+    def passed(self) -> bool:
+        return not self.error and all(v.passed for v in self.verdicts) and all(r.ok for _, _, r in self.runs)
+
+
+def collect_scenarios(paths: list[str | Path]) -> list[Path]:
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            out.extend(sorted(p.glob("*.toml")))
+        else:
+            out.append(p)
+    return out
+
+
+def _repetitions(repeat: dict[str, list]) -> list[dict]:
+    if not repeat:
+        return [{}]
+    keys = list(repeat)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(repeat[k] for k in keys))]
+
+
+def _rep_label(rep: dict) -> str:
+    return ",".join(f"{k.split('.')[-1]}={v}" for k, v in rep.items()) or "run"
+
+
+def _summarise(runs: list[tuple[str, dict, RunResult]]) -> dict[str, dict[str, dict]]:
+    by_variant: dict[str, dict[str, list]] = {}
+    for variant, _, res in runs:
+        for k, v in (res.metrics or {}).items():
+            if isinstance(v, (int, float)):
+                by_variant.setdefault(variant, {}).setdefault(k, []).append(float(v))
+    out: dict[str, dict[str, dict]] = {}
+    for variant, ms in by_variant.items():
+        out[variant] = {}
+        for k, vals in ms.items():
+            a = np.asarray(vals)
+            se = float(a.std(ddof=1) / math.sqrt(len(a))) if len(a) > 1 else 0.0
+            out[variant][k] = {"mean": float(a.mean()), "se": se, "n": len(a), "values": vals}
+    return out
+
+
+def _paired(summary: dict[str, dict[str, dict]]) -> dict[str, dict[str, float]]:
+    from scipy.stats import ttest_rel
+
+    out: dict[str, dict[str, float]] = {}
+    for a, b in itertools.combinations(sorted(summary), 2):
+        for k in summary[a]:
+            va, vb = summary[a][k]["values"], summary[b].get(k, {}).get("values")
+            if vb is None or len(va) != len(vb) or len(va) < 2:
+                continue
+            if np.allclose(va, vb):
+                p = 1.0
+            else:
+                p = float(ttest_rel(va, vb).pvalue)
+            out.setdefault(f"{a} vs {b}", {})[k] = p
+    return out
+
+
+def validate_one(path: Path, out_dir: Path, fmu: bool = False, overrides: dict | None = None, progress=None) -> ScenarioOutcome:
+    outcome = ScenarioOutcome(path=path, name=path.stem)
+    t0 = _time.perf_counter()
+    try:
+        base = load_scenario(path, overrides)
+    except CosimError as exc:
+        outcome.error = str(exc)
+        outcome.wall_time_s = _time.perf_counter() - t0
+        return outcome
+    outcome.name, outcome.description, outcome.scenario = base.name, base.description, base
+    variants = list(base.variants) or [None]
+    reps = _repetitions(base.repeat)
+    for variant in variants:
+        for rep in reps:
+            label = variant or "base"
+            run_dir = out_dir / base.name / label / _rep_label(rep)
+            try:
+                scn = load_scenario(path, {**(overrides or {}), **rep}, variant)
+                res = run_scenario(scn, run_dir, fmu=fmu, variant=variant, raise_on_error=False,
+                                   progress=progress(f"{base.name}/{label}/{_rep_label(rep)}") if progress else None)
+            except CosimError as exc:
+                outcome.error = f"{label} {_rep_label(rep)}: {exc}"
+                continue
+            outcome.runs.append((label, rep, res))
+            outcome.verdicts.extend(
+                Verdict(v.criterion, v.passed, f"{label} {_rep_label(rep)}" if len(reps) > 1 else label, v.value, v.detail, v.error, v.paper, v.tolerance)
+                for v in res.verdicts
+            )
+    outcome.summary = _summarise(outcome.runs)
+    outcome.paired = _paired(outcome.summary)
+    means = {v: {k: d["mean"] for k, d in ms.items()} for v, ms in outcome.summary.items()}
+    outcome.verdicts.extend(evaluate_across(list(base.criteria), means, base.label))
+    try:
+        from ..analysis.report import scenario_figures
+
+        outcome.figures = scenario_figures(base, outcome.runs, outcome.summary, out_dir / base.name)
+    except Exception as exc:  # a figure that cannot be drawn is reported, not fatal
+        outcome.verdicts.append(Verdict("figures", False, None, error=f"{type(exc).__name__}: {exc}"))
+    outcome.wall_time_s = _time.perf_counter() - t0
+    return outcome
+
+
+def validate(paths: list[str | Path], out_dir: str | Path, fmu: bool = False, overrides: dict | None = None, progress=None) -> list[ScenarioOutcome]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = collect_scenarios(paths)
+    if not files:
+        raise ScenarioError(f"validate: no scenario files in {', '.join(map(str, paths))}")
+    outcomes = [validate_one(p, out_dir, fmu, overrides, progress) for p in files]
+    write_junit(outcomes, out_dir / "junit.xml")
+    from ..analysis.report import write_html_report
+
+    write_html_report(outcomes, out_dir / "report.html")
+    (out_dir / "summary.json").write_text(json.dumps(_summary_json(outcomes), indent=2, default=str) + "\n")
+    return outcomes
+
+
+def _summary_json(outcomes: list[ScenarioOutcome]) -> list[dict[str, Any]]:
+    return [
+        {
+            "scenario": o.name, "file": str(o.path), "passed": o.passed, "error": o.error or None,
+            "verdicts": [v.as_dict() for v in o.verdicts], "metrics": o.summary, "paired_p": o.paired,
+            "runs": [{"variant": v, "repetition": rep, "status": r.info.status, "manifest": str(r.manifest_path)} for v, rep, r in o.runs],
+        }
+        for o in outcomes
+    ]
+
+
+def write_junit(outcomes: list[ScenarioOutcome], path: Path) -> None:
+    """JUnit XML: one testsuite per scenario, one testcase per verdict (and per failed run)."""
+    root = ET.Element("testsuites", name="cosim validate")
+    for o in outcomes:
+        cases = []
+        if o.error:
+            cases.append(("load and run", "error", o.error))
+        for _, rep, r in o.runs:
+            if not r.ok:
+                cases.append((f"run {r.scenario.name} {_rep_label(rep)}", "error", r.info.error or r.info.status))
+        for v in o.verdicts:
+            name = f"{v.criterion} [{v.variant}]" if v.variant else v.criterion
+            if v.error:
+                cases.append((name, "error", v.error))
+            elif not v.passed:
+                cases.append((name, "failure", v.detail))
+            else:
+                cases.append((name, "ok", v.detail))
+        failures = sum(1 for c in cases if c[1] == "failure")
+        errors = sum(1 for c in cases if c[1] == "error")
+        suite = ET.SubElement(
+            root, "testsuite", name=o.name, tests=str(len(cases)), failures=str(failures), errors=str(errors),
+            time=f"{o.wall_time_s:.3f}", file=str(o.path),
+        )
+        for name, kind, text in cases:
+            tc = ET.SubElement(suite, "testcase", classname=o.name, name=name)
+            if kind != "ok":
+                ET.SubElement(tc, kind, message=text[:500]).text = text
+    ET.indent(root)
+    path.write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+
+
+def verdict_table(outcomes: list[ScenarioOutcome]) -> str:
+    lines = [f"{'scenario':28s} {'verdict':8s} {'criteria':>9s} {'runs':>5s} {'wall s':>7s}  note"]
+    for o in outcomes:
+        n_ok = sum(v.passed for v in o.verdicts)
+        runs_ok = sum(r.ok for _, _, r in o.runs)
+        note = o.error or next((f"{v.criterion}: {v.error or v.detail}" for v in o.verdicts if not v.passed), "")
+        lines.append(
+            f"{o.name:28s} {'PASS' if o.passed else 'FAIL':8s} {n_ok:>4d}/{len(o.verdicts):<4d} {runs_ok:>2d}/{len(o.runs):<2d} {o.wall_time_s:7.1f}  {note[:90]}"
+        )
+    return "\n".join(lines)
+
