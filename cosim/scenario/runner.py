@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import os
+import tempfile
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +48,11 @@ def exported_fmu(cls: type[Component]) -> Path:
     out = FMU_CACHE / _digest_cache["d"]
     path = out / f"{name}.fmu"
     if not path.is_file():
-        export_component(cls, out)
+        # build in a private folder, then rename: parallel sweep workers may export the same FMU
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=out, prefix=f".{name}-") as tmp:
+            built = export_component(cls, tmp)
+            os.replace(built, path)
     return path
 
 

@@ -1,0 +1,211 @@
+"""Run a sweep plan on an executor; gather one results table.
+
+Executors (found by name, like python-can's interfaces):
+
+* ``local`` (default): a pool of local processes, as many as cores;
+* ``dask`` : a local Dask cluster (processes, one thread each), for testing;
+* ``dask://HOST:PORT``: an existing Dask scheduler.
+
+Each worker builds its own components (Exudyn systems cannot be pickled):
+what travels is the scenario path and the overrides. The table
+(``results.csv``) has one row per run: index, status, passed, the swept
+parameters, the metrics; it holds no timing, so two executors give
+byte-identical tables. Timing goes to ``timing.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time as _time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from ..errors import CosimError, ScenarioError
+
+__all__ = ["run_sweep", "SweepResult", "EXECUTORS"]
+
+
+def run_one(job: dict) -> dict:
+    """Worker: run one scenario with overrides, write its folder and row.json, return the row."""
+    from ..scenario.runner import run_scenario
+
+    out = Path(job["out_dir"])
+    t0 = _time.perf_counter()
+    row: dict[str, Any] = {"run": job["index"], "overrides": job["overrides"]}
+    try:
+        res = run_scenario(job["scenario"], out, fmu=job.get("fmu", False), overrides=job["overrides"], raise_on_error=False)
+        row.update(
+            status=res.info.status,
+            passed=all(v.passed for v in res.verdicts) and res.ok,
+            metrics=res.metrics,
+            error=res.info.error or "",
+        )
+    except CosimError as exc:
+        row.update(status="failed", passed=False, metrics={}, error=str(exc))
+    row["wall_time_s"] = _time.perf_counter() - t0
+    row["worker_pid"] = os.getpid()
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "row.json.tmp"
+    tmp.write_text(json.dumps(row, default=float))
+    tmp.replace(out / "row.json")
+    return row
+
+
+class LocalExecutor:
+    """Local processes (spawned, so no state of the parent leaks into workers)."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or os.cpu_count() or 1
+
+    def run(self, fn: Callable[[dict], dict], jobs: list[dict]) -> Iterator[tuple[dict, dict | None, str]]:
+        with ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(fn, j): j for j in jobs}
+            for fut in as_completed(futures):
+                job = futures[fut]
+                try:
+                    yield job, fut.result(), ""
+                except BrokenProcessPool as exc:
+                    yield job, None, f"worker died: {exc}"
+                except Exception as exc:  # an exception inside the worker, not a dead worker
+                    yield job, None, f"{type(exc).__name__}: {exc}"
+
+
+class DaskExecutor:
+    """Dask distributed: a scheduler address, or a local cluster when none is given."""
+
+    def __init__(self, address: str | None = None, workers: int | None = None):
+        self.address = address
+        self.workers = workers or os.cpu_count() or 1
+
+    def run(self, fn, jobs):
+        try:
+            from distributed import Client, LocalCluster, as_completed as d_completed
+        except ImportError as exc:
+            raise ScenarioError("executor dask: the 'distributed' package is not installed (pip install 'dask[distributed]')") from exc
+        cluster = None
+        if self.address:
+            client = Client(self.address, timeout="10s")
+        else:
+            cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster)
+        try:
+            futures = {client.submit(fn, j, pure=False, key=f"cosim-run-{j['index']}-{os.getpid()}-{_time.time_ns()}"): j for j in jobs}
+            for fut in d_completed(list(futures)):
+                job = futures[fut]
+                try:
+                    yield job, fut.result(), ""
+                except Exception as exc:
+                    yield job, None, f"{type(exc).__name__}: {exc}"
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def make_executor(spec: str | None, workers: int | None = None):
+    spec = spec or "local"
+    if spec == "local":
+        return LocalExecutor(workers)
+    if spec == "dask":
+        return DaskExecutor(None, workers)
+    if spec.startswith("dask://"):
+        return DaskExecutor("tcp://" + spec[len("dask://"):], workers)
+    raise ScenarioError(f"unknown executor {spec!r}; known: local, dask, dask://HOST:PORT")
+
+
+EXECUTORS = ("local", "dask", "dask://HOST:PORT")
+
+
+@dataclass
+class SweepResult:
+    rows: list[dict]
+    table: Path
+    skipped: int = 0
+    lost: list[int] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    @property
+    def complete(self) -> bool:
+        return not self.lost
+
+
+def _done_row(run_dir: Path, overrides: dict) -> dict | None:
+    f = run_dir / "row.json"
+    if not f.is_file():
+        return None
+    try:
+        row = json.loads(f.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return row if row.get("overrides") == json.loads(json.dumps(overrides)) else None
+
+
+def run_sweep(
+    scenario: str | Path,
+    plan: list[dict],
+    out_dir: str | Path,
+    executor: str | None = None,
+    workers: int | None = None,
+    fmu: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> SweepResult:
+    """Run every planned run not already finished; write results.csv; return the rows."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = str(Path(scenario).resolve())
+    ex = make_executor(executor, workers)
+    rows: dict[int, dict] = {}
+    jobs = []
+    for i, overrides in enumerate(plan):
+        run_dir = out / f"run-{i:04d}"
+        done = _done_row(run_dir, overrides)
+        if done is not None:
+            rows[i] = done
+        else:
+            jobs.append({"index": i, "scenario": scenario, "overrides": overrides, "out_dir": str(run_dir), "fmu": fmu})
+    skipped = len(rows)
+    lost: list[int] = []
+    t0 = _time.perf_counter()
+    if progress:
+        progress(len(rows), len(plan))
+    for job, row, err in ex.run(run_one, jobs) if jobs else ():
+        if row is None:
+            lost.append(job["index"])
+            rows[job["index"]] = {"run": job["index"], "overrides": job["overrides"], "status": "not run", "passed": False, "metrics": {}, "error": err}
+        else:
+            rows[job["index"]] = row
+        if progress:
+            progress(len(rows), len(plan))
+    ordered = [rows[i] for i in sorted(rows)]
+    table = out / "results.csv"
+    write_table(ordered, table)
+    write_timing(ordered, out / "timing.csv")
+    return SweepResult(ordered, table, skipped, sorted(lost), _time.perf_counter() - t0)
+
+
+def write_table(rows: list[dict], path: Path) -> None:
+    params = list(dict.fromkeys(k for r in rows for k in r["overrides"]))
+    metrics = list(dict.fromkeys(k for r in rows for k, v in r.get("metrics", {}).items() if isinstance(v, (int, float))))
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "status", "passed", *params, *metrics, "error"])
+        for r in rows:
+            m = r.get("metrics", {})
+            w.writerow(
+                [r["run"], r["status"], r["passed"], *(r["overrides"].get(p, "") for p in params),
+                 *(repr(float(m[k])) if k in m else "" for k in metrics), r.get("error", "")]
+            )
+
+
+def write_timing(rows: list[dict], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "wall_time_s", "worker_pid"])
+        for r in rows:
+            w.writerow([r["run"], r.get("wall_time_s", ""), r.get("worker_pid", "")])
