@@ -44,6 +44,7 @@ _BUILTINS: dict[str, str] = {
     "am_joint": "fmus.interaction:AdmittanceJoint",
     "tda_joint": "fmus.interaction:TDAJoint",
     "virtual_interaction_force": "fmus.interaction:VirtualInteractionForce",
+    "cuff_interaction": "fmus.sensing:CuffInteraction",
     # assistance and tracking layer (800 Hz), TD-MACCS parts, safety
     "hybrid": "fmus.assistance:HybridController",
     "pd_joint": "fmus.assistance:PDJointController",

@@ -1,0 +1,83 @@
+"""Interaction torque and ankle-equivalent force from the cuff (brace) force sensors.
+
+The robot measures the force the person exerts on each cuff, F_thigh and
+F_calf, expressed in the hip frame H (docs/conventions.md). The joint
+interaction torque is the virtual work of both (Zhou 2021, Sec. II: the
+interaction torque tau_h that drives the deformation):
+
+    tau_int = J_thigh(q)^T F_thigh + J_calf(q)^T F_calf
+
+with J_c the Jacobian of the cuff point (distance d_thigh from the hip
+along the thigh, d_calf from the knee along the shank)::
+
+    J_thigh = [[d_t cos q1, 0], [d_t sin q1, 0]]
+    J_calf  = [[L1 cos q1 + d_c cos(q1 - q2), -d_c cos(q1 - q2)],
+               [L1 sin q1 + d_c sin(q1 - q2), -d_c sin(q1 - q2)]]
+
+The ankle-equivalent force (the force at the ankle that produces the same
+joint torques, the input of the task-space interaction layer of the HTDA
+paper) solves J_ankle^T F = tau_int. J_ankle is singular at a straight knee
+(det = L1 L2 sin q2), so the solve is damped least squares:
+F = J (J^T J + lambda^2 I)^-1 tau_int, which equals the exact solution when
+lambda = 0 and stays bounded near the singularity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ControllerParameterError
+
+__all__ = ["CuffGeometry", "interaction_from_cuffs"]
+
+
+@dataclass(frozen=True)
+class CuffGeometry:
+    """Link lengths and cuff positions of the 2-link leg robot.
+
+    Parameters
+    ----------
+    thigh_length, shank_length : float
+        L1, L2 [m].
+    cuff_thigh : float
+        Distance of the thigh cuff from the hip along the thigh [m].
+    cuff_calf : float
+        Distance of the calf cuff from the knee along the shank [m].
+    damping : float
+        Damped-least-squares lambda [m] for the ankle-force solve.
+    """
+
+    thigh_length: float = 0.390
+    shank_length: float = 0.464
+    cuff_thigh: float = 0.2
+    cuff_calf: float = 0.2
+    damping: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("thigh_length", "shank_length"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ControllerParameterError(f"CuffGeometry: {name} = {v!r} m must be positive")
+        if not 0 <= self.cuff_thigh <= self.thigh_length:
+            raise ControllerParameterError(f"CuffGeometry: cuff_thigh = {self.cuff_thigh!r} m is outside the thigh (0..{self.thigh_length})")
+        if not 0 <= self.cuff_calf <= self.shank_length:
+            raise ControllerParameterError(f"CuffGeometry: cuff_calf = {self.cuff_calf!r} m is outside the shank (0..{self.shank_length})")
+        if not (math.isfinite(self.damping) and self.damping >= 0):
+            raise ControllerParameterError(f"CuffGeometry: damping = {self.damping!r} m must be non-negative")
+
+
+def interaction_from_cuffs(geo: CuffGeometry, q_hip: float, q_knee: float, f_thigh: np.ndarray, f_calf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint interaction torque [N.m] and ankle-equivalent force [N] in H."""
+    c1, s1 = math.cos(q_hip), math.sin(q_hip)
+    c12, s12 = math.cos(q_hip - q_knee), math.sin(q_hip - q_knee)
+    L1, L2, dt, dc = geo.thigh_length, geo.shank_length, geo.cuff_thigh, geo.cuff_calf
+    tau_hip = dt * (c1 * f_thigh[0] + s1 * f_thigh[1]) + (L1 * c1 + dc * c12) * f_calf[0] + (L1 * s1 + dc * s12) * f_calf[1]
+    tau_knee = -dc * (c12 * f_calf[0] + s12 * f_calf[1])
+    tau = np.array([tau_hip, tau_knee])
+    j = np.array([[L1 * c1 + L2 * c12, -L2 * c12], [L1 * s1 + L2 * s12, -L2 * s12]])
+    lam2 = geo.damping**2
+    force = j @ np.linalg.solve(j.T @ j + lam2 * np.eye(2), tau)
+    return tau, force
