@@ -1,0 +1,230 @@
+"""The assistance-layer components: contract, state save/restore, closed loop."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from controllers.dmp import ReferenceGait
+from controllers.twolink import TwoLinkModel
+from cosim.errors import ParameterError, StepError
+from cosim.ports import Causality
+from fmus.assistance import (
+    DMPGaitGenerator,
+    HybridController,
+    LADRCController,
+    PDJointController,
+    Regulator,
+    SafetySupervisor,
+)
+
+ALL = [HybridController, PDJointController, LADRCController, SafetySupervisor, DMPGaitGenerator, Regulator]
+P_NS = 1_250_000
+CONVENTION_UNITS = {"rad", "rad/s", "rad/s2", "N.m", "N", "m", "m/s", "s", "kg", "kg.m2", "1"}
+OTHER_UNITS = {"rad/(N.m)"}  # the TDA deformation factor (Regulator.u_*), not a quantity of the conventions
+
+
+@pytest.mark.parametrize("cls", ALL)
+def test_contract_ports_units_and_no_argument_construction(cls):
+    c = cls()
+    assert c.period_ns == P_NS
+    for port in cls.PORTS:
+        assert port.description, port.name
+        if port.causality is not Causality.PARAMETER:
+            assert port.unit in CONVENTION_UNITS | OTHER_UNITS, (port.name, port.unit)
+        assert port.name in (cls.__doc__ or ""), f"{cls.__name__} docstring lacks port {port.name}"
+    c.initialize(0)
+    for k in range(5):
+        c.do_step(k * P_NS, P_NS)
+    c.check_outputs_finite()
+    c.terminate()
+    c.terminate()
+
+
+def _drive(cls, setup, n=40):
+    c = cls()
+    c.initialize(0)
+    for name, value in setup.items():
+        c.set_input(name, value)
+    for k in range(n // 2):
+        c.do_step(k * P_NS, P_NS)
+    saved = c.save_state()
+    first = []
+    for k in range(n // 2, n):
+        c.do_step(k * P_NS, P_NS)
+        first.append(list(c.y))
+    c.restore_state(saved)
+    again = []
+    for k in range(n // 2, n):
+        c.do_step(k * P_NS, P_NS)
+        again.append(list(c.y))
+    return first, again
+
+
+@pytest.mark.parametrize(
+    "cls, setup",
+    [
+        (HybridController, {"q_hip": 0.3, "q_knee": 0.4, "qd_hip": 0.5, "des_x": 0.2, "des_y": -0.8, "des_vx": 0.3}),
+        (LADRCController, {"q_d_hip": 0.2, "q_hip": 0.1}),
+        (SafetySupervisor, {"tau_cmd_hip": 100.0, "F_int": 200.0, "q_hip": 0.2, "q_knee": 0.5}),
+        (DMPGaitGenerator, {"r0": 0.5}),
+        (Regulator, {"tau_int_hip": 40.0}),
+    ],
+)
+def test_save_restore_reproduces_bit_for_bit(cls, setup):
+    first, again = _drive(cls, setup)
+    assert first == again
+
+
+@pytest.mark.parametrize(
+    "cls, name, value, match",
+    [
+        (SafetySupervisor, "q_min_hip", 2.0, "lb > ub"),
+        (Regulator, "u_lower", 2.0, "lb > ub"),
+        (HybridController, "thigh_inertia", 0.01, "thigh_inertia|I1"),
+    ],
+)
+def test_bad_parameters_raise_parameter_error(cls, name, value, match):
+    c = cls()
+    c.set(name, value)
+    with pytest.raises(ParameterError, match=match):
+        c.initialize(0)
+
+
+def test_bad_parameter_rejected_by_port_range():
+    with pytest.raises(ParameterError, match="kp_hip"):
+        PDJointController().set("kp_hip", -1.0)
+
+
+def test_ladrc_rejects_a_foreign_step():
+    c = LADRCController()
+    c.initialize(0)
+    with pytest.raises(StepError, match="period"):
+        c.do_step(0, 2 * P_NS)
+
+
+def test_pd_component_matches_formula():
+    c = PDJointController()
+    c.set("tau_max", 50.0)
+    c.initialize(0)
+    for n, v in {"q_d_hip": 0.01, "q_hip": 0.0, "qd_d_hip": 0.0, "qd_hip": 0.1, "q_d_knee": 1.0}.items():
+        c.set_input(n, v)
+    c.do_step(0, P_NS)
+    assert_allclose([c.get("tau_hip"), c.get("tau_knee")], [4000 * 0.01 - 90 * 0.1, 50.0], rtol=1e-12)
+
+
+def test_regulator_soft_stop_drives_dmp_to_goal_and_back():
+    reg, gen = Regulator(), DMPGaitGenerator()
+    reg.set("protection_time", 0.5)
+    reg.initialize(0)
+    gen.initialize(0)
+    hip = []
+    for k in range(int(6.0 / 1.25e-3)):
+        t = k * P_NS
+        reg.set_input("tau_int_hip", 40.0 if k == 800 else 0.0)
+        reg.do_step(t, P_NS)
+        gen.set_input("r0", reg.get("r0"))
+        gen.do_step(t, P_NS)
+        hip.append(gen.get("q_ref_hip"))
+    hip = np.array(hip)
+    goal = ReferenceGait().mean[0]
+    stopped = hip[800 + 400 - 1]  # end of the 0.5 s protection
+    assert abs(stopped - goal) < abs(np.ptp(hip[:800])) * 0.3
+    assert np.ptp(hip[-1500:]) > 0.9 * np.ptp(hip[:800])  # gait recovered
+
+
+def _hybrid_closed_loop(settings, cycles=2.0, period=1.2):
+    model = TwoLinkModel()
+    gait = ReferenceGait()
+    ctrl = HybridController()
+    ctrl.set("gait_period", period)
+    for name, value in settings.items():
+        ctrl.set(name, value)
+    ctrl.initialize(0)
+    q = gait.angles([0.0])[0]
+    qd = gait.derivative([0.0], 1)[0] / period
+    dt = 1.25e-3
+    distances, phases = [], []
+    for k in range(int(cycles * period / dt)):
+        s = (k * dt / period) % 1.0
+        qr = gait.angles([s])[0]
+        qdr = gait.derivative([s], 1)[0] / period
+        des = model.ankle_position(qr)
+        des_v = model.ankle_jacobian(qr) @ qdr
+        for name, v in zip(("q_hip", "q_knee", "qd_hip", "qd_knee", "des_x", "des_y", "des_vx", "des_vy"),
+                           (*q, *qd, *des, *des_v)):
+            ctrl.set_input(name, float(v))
+        ctrl.do_step(k * P_NS, P_NS)
+        tau = np.array([ctrl.get("tau_hip"), ctrl.get("tau_knee")])
+        for _ in range(4):  # semi-implicit Euler substeps of the plant
+            qdd = model.forward_dynamics(q, qd, tau)
+            qd = qd + qdd * dt / 4
+            q = q + qd * dt / 4
+        distances.append(ctrl.get("path_distance"))
+        phases.append(ctrl.get("path_phase"))
+    # cycles travelled along the path (phase unwrapped)
+    progress = np.unwrap(2 * np.pi * np.array(phases)) / (2 * np.pi)
+    return np.array(distances), progress[-1] - progress[0]
+
+
+def test_hybrid_closed_loop_path_following_mode():
+    """Paper gains (Table I), no human, pure path following (trajectory_window off).
+
+    A path controller has no timing: the ankle lags the desired point along
+    the path and, alone, stalls at the sharp turn near heel strike; what it
+    must do is stay near the path.
+    """
+    distances, progress = _hybrid_closed_loop({"trajectory_window": False})
+    assert np.all(np.isfinite(distances))
+    assert distances.max() < 0.05  # m
+    assert np.median(distances) < 0.03
+    assert 0.5 < progress < 1.0, progress
+
+
+def test_hybrid_closed_loop_trajectory_window_mode():
+    """Default mode: the field's nearest point moves on with the desired point, so the ankle goes round."""
+    with_fields, progress = _hybrid_closed_loop({})
+    without, _ = _hybrid_closed_loop({"weight_n": 0.0, "weight_t": 0.0})
+    assert np.all(np.isfinite(with_fields))
+    assert 1.9 < progress < 2.1, progress
+    assert with_fields.max() < 0.15  # m, robot alone with the paper's assist-as-needed gains
+    assert np.median(with_fields) < 0.25 * np.median(without)
+
+
+def _joint_tracking(controller_cls, cycles=3.0):
+    """DMP gait reference -> joint controller -> analytic 2-link plant (gravity unknown to the controller)."""
+    model = TwoLinkModel()
+    gen, ctrl = DMPGaitGenerator(), controller_cls()
+    gen.initialize(0)
+    ctrl.initialize(0)
+    q = np.array([gen.get("q_ref_hip"), gen.get("q_ref_knee")])
+    qd = np.array([gen.get("qd_ref_hip"), gen.get("qd_ref_knee")])
+    dt = 1.25e-3
+    n = int(cycles * 2 * math.pi * 0.3 / dt)
+    err = np.empty((n, 2))
+    has_velocity = "qd_d_hip" in ctrl.input_index
+    for k in range(n):
+        q_ref = (gen.get("q_ref_hip"), gen.get("q_ref_knee"))
+        for name, v in zip(("q_d_hip", "q_d_knee", "q_hip", "q_knee"), (*q_ref, *q)):
+            ctrl.set_input(name, float(v))
+        if has_velocity:
+            qd_ref = (gen.get("qd_ref_hip"), gen.get("qd_ref_knee"))
+            for name, v in zip(("qd_d_hip", "qd_d_knee", "qd_hip", "qd_knee"), (*qd_ref, *qd)):
+                ctrl.set_input(name, float(v))
+        err[k] = q - np.array(q_ref)
+        ctrl.do_step(k * P_NS, P_NS)
+        gen.do_step(k * P_NS, P_NS)
+        tau = np.array([ctrl.get("tau_hip"), ctrl.get("tau_knee")])
+        for _ in range(4):
+            qdd = model.forward_dynamics(q, qd, tau)
+            qd = qd + qdd * dt / 4
+            q = q + qd * dt / 4
+    return np.degrees(np.abs(err[n // 3:]).max(axis=0))
+
+
+@pytest.mark.parametrize("cls, bound_deg", [(LADRCController, 1.0), (PDJointController, 0.5)])
+def test_joint_controllers_track_the_dmp_gait_on_the_two_link_plant(cls, bound_deg):
+    """Default gains; the LADRC's b defaults to the leg's diag(M^-1) range, the PD has Table II's gains."""
+    worst = _joint_tracking(cls)
+    assert np.all(worst < bound_deg), worst
