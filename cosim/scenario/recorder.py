@@ -46,7 +46,7 @@ class CSVSink:
         self._fh.flush()
 
     def write(self, t_ns: int, values: list[float]) -> None:
-        self._buf.append([_time_text(t_ns), *(repr(v) if isinstance(v, float) else int(v) for v in values)])
+        self._buf.append([_time_text(t_ns), *(repr(float(v)) if isinstance(v, float) else int(v) for v in values)])
         if len(self._buf) >= self.flush_every:
             self.flush()
 

@@ -257,7 +257,10 @@ def run_scenario(
         data = {"time": np.array(sink.times, dtype=float) / 1e9}
         data.update({n: arr[:, i] for i, n in enumerate(sink.names)})
     elif csv_path is not None and csv_path.is_file() and master is not None:
-        data = read_csv(csv_path)
+        try:
+            data = read_csv(csv_path)
+        except (OSError, ValueError) as exc:  # judged below as a run without data
+            info.error = info.error or f"cannot read back {csv_path}: {exc}"
     metric_values, verdicts = _judge_run(scn, data, info, variant)
     manifest["metrics"] = metric_values
     manifest["verdicts"] = [v.as_dict() for v in verdicts]
