@@ -1,0 +1,427 @@
+"""The human leg as components: one leg, two legs, and the intention alone.
+
+Wraps :class:`human_models.leg.HumanLegModel` (Hill-type muscles of Song &
+Geyer 2015, Winter anthropometry, delayed-PD voluntary control with least-
+effort muscle allocation, stretch and spastic reflexes, tremor, intentions).
+The scenario connects the plant's human joint angles and velocities to the
+inputs and ``tau_hip``/``tau_knee`` to the plant's ``tau_human_*`` inputs.
+
+Parameter encodings (integers, since FMI parameters here are Real/Integer/Boolean):
+
+* ``subject``: -1 custom (height, mass and impairment parameters are used);
+  0..5 = HP#1, HP#2, HP#3, HP#4, SS#1, SS#2 of the TD-MACCS paper's Table I
+  (:mod:`human_models.subjects`): the preset's height, mass and, on its
+  hemiplegic side, its (assumed) impairments replace the parameters.
+* ``side``: 0 left, 1 right (which leg of the subject this is).
+* ``impaired_side`` (two legs, custom subject): -1 none, 0 left, 1 right,
+  2 both: which legs get the impairment parameters.
+* ``intention_kind``: 0 normal gait, 1 step over an obstacle, 2 step length change.
+* ``spastic_muscles``: bit mask, bit i = muscle i of HFL, GLU, HAM, RF, VAS,
+  BFSH, GAS (127 = all).
+
+Timing: the outputs after ``do_step(t, dt)`` are the values at t + dt,
+computed from the inputs held over the step (the joint state is extrapolated
+as q + qd tau inside the step); no output depends directly on an input
+(no feedthrough), so there is no algebraic loop with the plant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from cosim.component import Component
+from cosim.errors import ParameterError, StepError
+from cosim.ports import PortType, inp, out, par
+from human_models.errors import HumanModelError
+from human_models.impairments import HEALTHY, Impairments, muscles_from_mask
+from human_models.intention import Intention, IntentionParameters
+from human_models.anthropometry import leg_segments
+from human_models.leg import HumanLegModel, NeuralParameters, make_leg
+from human_models.muscles import MUSCLE_NAMES
+from human_models.subjects import subject as subject_preset
+
+__all__ = ["HumanLeg", "TwoLegHuman", "GaitIntention"]
+
+_INT = PortType.INTEGER
+
+
+def _body_ports():
+    return (
+        par("height", "m", 1.75, "body height (ignored when subject >= 0)", min=1.2, max=2.2),
+        par("mass", "kg", 70.0, "body mass (ignored when subject >= 0)", min=25.0, max=200.0),
+        par("subject", "1", -1, "-1 custom, 0..5 = HP#1..HP#4, SS#1, SS#2 (TD-MACCS Table I)", min=-1, max=5, type=_INT),
+    )
+
+
+def _impairment_ports():
+    return (
+        par("weakness", "1", 1.0, "F_max scale of every muscle (1 = healthy)", min=0.05, max=1.0),
+        par("drive_ceiling", "1", 1.0, "upper bound of voluntary activations", min=0.05, max=1.0),
+        par("spasticity_gain", "s", 0.0, "spastic reflex excitation per l_opt/s above threshold", min=0.0, max=10.0),
+        par("spasticity_threshold", "1/s", 0.3, "MTU lengthening velocity threshold [l_opt/s]", min=0.0, max=5.0),
+        par("spastic_muscles", "1", 127, "bit mask of spastic muscles (bit i = HFL..GAS)", min=0, max=127, type=_INT),
+        par("tremor_amplitude", "1", 0.0, "peak tremor excitation", min=0.0, max=0.5),
+        par("tremor_frequency", "Hz", 5.0, "tremor centre frequency", min=1.0, max=15.0),
+        par("tremor_bandwidth", "Hz", 0.5, "tremor spectral full width at half maximum", min=0.0, max=5.0),
+        par("passive_hip_stiffness", "N.m/rad", 0.0, "extra passive hip stiffness about the rest angle", min=0.0, max=100.0),
+        par("passive_knee_stiffness", "N.m/rad", 0.0, "extra passive knee stiffness about the rest angle", min=0.0, max=100.0),
+        par("passive_knee_rest_angle", "rad", 0.0, "rest angle of the passive knee spring", min=0.0, max=1.5),
+    )
+
+
+def _intention_ports():
+    return (
+        par("intention_kind", "1", 0, "0 normal gait, 1 obstacle, 2 step length change", min=0, max=2, type=_INT),
+        par("stride_period", "s", 1.885, "gait cycle duration (cadence)", min=0.5, max=10.0),
+        par("obstacle_height", "m", 0.15, "obstacle height (HTDA Exp. 1: 0.15 m)", min=0.0, max=0.5),
+        par("obstacle_clearance", "m", 0.02, "foot lift above the obstacle height", min=0.0, max=0.2),
+        par("obstacle_x", "m", 0.10, "ankle x in the hip frame where the foot is highest", min=-1.0, max=1.0),
+        par("step_length_change", "m", 0.0, "step length change (HTDA Exp. 2: +-0.10 m)", min=-0.3, max=0.3),
+        par("modification_start", "s", 0.0, "start of the intention modification", min=0.0),
+        par("modification_stop", "s", 1e9, "end of the intention modification", min=0.0),
+        par("walk_start", "s", 0.0, "time walking starts", min=0.0),
+        par("walk_stop", "s", 1e9, "time walking stops", min=0.0),
+        par("transition_time", "s", 1.0, "blend time between standing and walking", min=0.0, max=10.0),
+    )
+
+
+def _control_ports():
+    return (
+        par("voluntary_delay", "s", 0.04, "delay of the voluntary feedback", min=0.0, max=0.2),
+        par("feedforward_gain", "1", 1.0, "weight of the internal-model feedforward", min=0.0, max=1.5),
+        par("substeps", "1", 1, "muscle substeps per communication step", min=1, max=16, type=_INT),
+        par("seed", "1", 0, "seed of the tremor noise", min=0, max=2**31 - 1, type=_INT),
+    )
+
+
+def _leg_outputs(sfx: str):
+    ports = [
+        out(f"tau_hip{sfx}", "N.m", 0.0, "muscle and passive hip torque (flexion positive)"),
+        out(f"tau_knee{sfx}", "N.m", 0.0, "muscle and passive knee torque (flexion positive)"),
+    ]
+    ports += [out(f"a_{m}{sfx}", "1", 0.01, f"activation of {m}") for m in MUSCLE_NAMES]
+    ports += [out(f"F_{m}{sfx}", "N", 0.0, f"tendon force of {m}") for m in MUSCLE_NAMES]
+    ports += [
+        out(f"q_int_hip{sfx}", "rad", 0.0, "intended hip angle"),
+        out(f"q_int_knee{sfx}", "rad", 0.0, "intended knee angle"),
+        out(f"qd_int_hip{sfx}", "rad/s", 0.0, "intended hip velocity"),
+        out(f"qd_int_knee{sfx}", "rad/s", 0.0, "intended knee velocity"),
+        out(f"int_x{sfx}", "m", 0.0, "intended ankle x in the hip frame"),
+        out(f"int_y{sfx}", "m", 0.0, "intended ankle y in the hip frame"),
+    ]
+    return tuple(ports)
+
+
+def _leg_inputs(sfx: str):
+    return (
+        inp(f"q_hip{sfx}", "rad", 0.0, "human hip angle from the plant"),
+        inp(f"q_knee{sfx}", "rad", 0.0, "human knee angle from the plant"),
+        inp(f"qd_hip{sfx}", "rad/s", 0.0, "human hip velocity from the plant"),
+        inp(f"qd_knee{sfx}", "rad/s", 0.0, "human knee velocity from the plant"),
+    )
+
+
+def _impairments_from(p) -> Impairments:
+    return Impairments(
+        weakness=p["weakness"],
+        drive_ceiling=p["drive_ceiling"],
+        spasticity_gain=p["spasticity_gain"],
+        spasticity_threshold=p["spasticity_threshold"],
+        spastic_muscles=muscles_from_mask(p["spastic_muscles"]),
+        tremor_amplitude=p["tremor_amplitude"],
+        tremor_frequency=p["tremor_frequency"],
+        tremor_bandwidth=p["tremor_bandwidth"],
+        hip_stiffness=p["passive_hip_stiffness"],
+        knee_stiffness=p["passive_knee_stiffness"],
+        knee_rest_angle=p["passive_knee_rest_angle"],
+    )
+
+
+def _intention_from(p, phase_offset: float = 0.0) -> IntentionParameters:
+    return IntentionParameters(
+        stride_period=p["stride_period"],
+        kind=p["intention_kind"],
+        obstacle_height=p["obstacle_height"],
+        clearance=p["obstacle_clearance"],
+        obstacle_x=p["obstacle_x"],
+        step_length_change=p["step_length_change"],
+        modification_start=p["modification_start"],
+        modification_stop=p["modification_stop"],
+        walk_start=p["walk_start"],
+        walk_stop=p["walk_stop"],
+        transition_time=p["transition_time"],
+        phase_offset=phase_offset,
+    )
+
+
+def _body(p):
+    if p["subject"] >= 0:
+        s = subject_preset(int(p["subject"]))
+        return s, s.height, s.mass
+    return None, p["height"], p["mass"]
+
+
+def _build_leg(component: Component, p, dt: float, impairments: Impairments, phase_offset: float, seed: int):
+    _, height, mass = _body(p)
+    neural = NeuralParameters(voluntary_delay=p["voluntary_delay"], feedforward_gain=p["feedforward_gain"])
+    return make_leg(
+        height, mass, impairments, neural, _intention_from(p, phase_offset), dt=dt, substeps=int(p["substeps"]), seed=seed
+    )
+
+
+def _write_leg(y: list, base: int, leg: HumanLegModel) -> None:
+    y[base] = leg.tau_hip
+    y[base + 1] = leg.tau_knee
+    n = leg.n
+    y[base + 2 : base + 2 + n] = leg.activations
+    y[base + 2 + n : base + 2 + 2 * n] = leg.forces
+    qi = leg.intended
+    k = base + 2 + 2 * n
+    y[k] = qi[0]
+    y[k + 1] = qi[1]
+    y[k + 2] = qi[2]
+    y[k + 3] = qi[3]
+    y[k + 4], y[k + 5] = leg.ankle_intended
+
+
+def _check_dt(component: Component, dt_ns: int) -> None:
+    if dt_ns != component.period_ns:
+        raise StepError(
+            f"component {component.name}: step of {dt_ns} ns differs from its period {component.period_ns} ns "
+            "(the delay lines are built for the period)"
+        )
+
+
+class HumanLeg(Component):
+    """One human leg: Hill-type muscles at hip and knee driven by the person's intention.
+
+    Ports
+    -----
+    q_hip, q_knee : input [rad]
+        Human joint angles from the plant.
+    qd_hip, qd_knee : input [rad/s]
+        Human joint velocities from the plant.
+    tau_hip, tau_knee : output [N.m]
+        Muscle plus passive joint torques, flexion positive (to the plant's tau_human_*).
+    a_HFL, a_GLU, a_HAM, a_RF, a_VAS, a_BFSH, a_GAS : output [1]
+        Muscle activations.
+    F_HFL, F_GLU, F_HAM, F_RF, F_VAS, F_BFSH, F_GAS : output [N]
+        Tendon forces.
+    q_int_hip, q_int_knee : output [rad]
+        Intended joint angles.
+    qd_int_hip, qd_int_knee : output [rad/s]
+        Intended joint velocities.
+    int_x, int_y : output [m]
+        Intended ankle position in the hip frame.
+    height : parameter [m]
+    mass : parameter [kg]
+    subject : parameter [1]
+        -1 custom, 0..5 TD-MACCS Table I presets.
+    side : parameter [1]
+        0 left, 1 right (selects the preset's impairments).
+    weakness, drive_ceiling, spasticity_gain [s], spasticity_threshold [1/s], spastic_muscles,
+    tremor_amplitude, tremor_frequency [Hz], tremor_bandwidth [Hz],
+    passive_hip_stiffness [N.m/rad], passive_knee_stiffness [N.m/rad], passive_knee_rest_angle [rad] : parameter
+        Impairments (custom subject); see :mod:`human_models.impairments`.
+    intention_kind, stride_period [s], obstacle_height [m], obstacle_clearance [m], obstacle_x [m],
+    step_length_change [m], modification_start [s], modification_stop [s], walk_start [s], walk_stop [s],
+    transition_time [s], phase_offset [1] : parameter
+        Intention; see :mod:`human_models.intention`.
+    voluntary_delay [s], feedforward_gain [1], substeps [1], seed [1] : parameter
+        Control and numerics.
+    """
+
+    PORTS = (
+        _leg_inputs("")
+        + _leg_outputs("")
+        + _body_ports()
+        + (par("side", "1", 1, "0 left, 1 right", min=0, max=1, type=_INT),)
+        + _impairment_ports()
+        + _intention_ports()
+        + (par("phase_offset", "1", 0.0, "gait phase at walk_start", min=0.0, max=0.999),)
+        + _control_ports()
+    )
+    PERIOD_NS = 1_250_000
+    FEEDTHROUGH = {}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        p = self.p
+        try:
+            preset, _, _ = _body(p)
+            imp = preset.impairments(int(p["side"])) if preset is not None else _impairments_from(p)
+            self.core = _build_leg(self, p, self.period_ns * 1e-9, imp, p["phase_offset"], int(p["seed"]))
+        except HumanModelError as exc:
+            raise ParameterError(f"component {self.name}: {exc}") from exc
+        self.core.reset(start_ns * 1e-9, *self.u)
+        _write_leg(self.y, 0, self.core)
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        if dt_ns != self.period_ns:
+            _check_dt(self, dt_ns)
+        u = self.u
+        core = self.core
+        core.step(u[0], u[1], u[2], u[3])
+        _write_leg(self.y, 0, core)
+
+    def _get_state(self):
+        return self.core.get_state()
+
+    def _set_state(self, state) -> None:
+        self.core.set_state(state)
+
+
+class TwoLegHuman(Component):
+    """Both legs, for the bilateral exoskeleton: the HumanLeg ports with ``_l``/``_r`` suffixes.
+
+    The right leg runs half a gait cycle after the left (phase offset 0.5).
+    With ``subject`` >= 0 the preset's hemiplegic leg gets its impairments;
+    with a custom subject the impairment parameters go to ``impaired_side``
+    (-1 none, 0 left, 1 right, 2 both). Seeds: ``seed`` (left), ``seed + 1`` (right).
+
+    Ports
+    -----
+    q_hip_l, q_knee_l, q_hip_r, q_knee_r : input [rad]
+    qd_hip_l, qd_knee_l, qd_hip_r, qd_knee_r : input [rad/s]
+    tau_hip_l, tau_knee_l, tau_hip_r, tau_knee_r : output [N.m]
+    a_<muscle>_l, a_<muscle>_r : output [1]
+    F_<muscle>_l, F_<muscle>_r : output [N]
+    q_int_hip_l, q_int_knee_l, q_int_hip_r, q_int_knee_r : output [rad]
+    qd_int_hip_l, qd_int_knee_l, qd_int_hip_r, qd_int_knee_r : output [rad/s]
+    int_x_l, int_y_l, int_x_r, int_y_r : output [m]
+    height [m], mass [kg], subject [1] : parameter
+        Body, as :class:`HumanLeg`.
+    impaired_side : parameter [1]
+        -1 none, 0 left, 1 right, 2 both (custom subject).
+    weakness, drive_ceiling, spasticity_gain [s], spasticity_threshold [1/s], spastic_muscles,
+    tremor_amplitude, tremor_frequency [Hz], tremor_bandwidth [Hz],
+    passive_hip_stiffness [N.m/rad], passive_knee_stiffness [N.m/rad], passive_knee_rest_angle [rad] : parameter
+        Impairments of the impaired leg(s), as :class:`HumanLeg`.
+    intention_kind, stride_period [s], obstacle_height [m], obstacle_clearance [m], obstacle_x [m],
+    step_length_change [m], modification_start [s], modification_stop [s], walk_start [s], walk_stop [s],
+    transition_time [s] : parameter
+        Intention of both legs, as :class:`HumanLeg`.
+    voluntary_delay [s], feedforward_gain [1], substeps [1], seed [1] : parameter
+        Control and numerics, as :class:`HumanLeg`.
+    """
+
+    PORTS = (
+        _leg_inputs("_l")
+        + _leg_inputs("_r")
+        + _leg_outputs("_l")
+        + _leg_outputs("_r")
+        + _body_ports()
+        + (par("impaired_side", "1", -1, "-1 none, 0 left, 1 right, 2 both", min=-1, max=2, type=_INT),)
+        + _impairment_ports()
+        + _intention_ports()
+        + _control_ports()
+    )
+    PERIOD_NS = 1_250_000
+    FEEDTHROUGH = {}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        p = self.p
+        try:
+            preset, _, _ = _body(p)
+            legs = []
+            for side, offset in ((0, 0.0), (1, 0.5)):
+                if preset is not None:
+                    imp = preset.impairments(side)
+                else:
+                    chosen = p["impaired_side"]
+                    imp = _impairments_from(p) if chosen in (side, 2) else HEALTHY
+                legs.append(_build_leg(self, p, self.period_ns * 1e-9, imp, offset, int(p["seed"]) + side))
+        except HumanModelError as exc:
+            raise ParameterError(f"component {self.name}: {exc}") from exc
+        self.left, self.right = legs
+        u = self.u
+        self.left.reset(start_ns * 1e-9, u[0], u[1], u[2], u[3])
+        self.right.reset(start_ns * 1e-9, u[4], u[5], u[6], u[7])
+        self._half = len(self.y) // 2
+        _write_leg(self.y, 0, self.left)
+        _write_leg(self.y, self._half, self.right)
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        if dt_ns != self.period_ns:
+            _check_dt(self, dt_ns)
+        u = self.u
+        self.left.step(u[0], u[1], u[2], u[3])
+        self.right.step(u[4], u[5], u[6], u[7])
+        _write_leg(self.y, 0, self.left)
+        _write_leg(self.y, self._half, self.right)
+
+    def _get_state(self):
+        return self.left.get_state(), self.right.get_state()
+
+    def _set_state(self, state) -> None:
+        self.left.set_state(state[0])
+        self.right.set_state(state[1])
+
+
+class GaitIntention(Component):
+    """The person's intended trajectory alone (a reference for the controllers).
+
+    Ports
+    -----
+    q_int_hip, q_int_knee : output [rad]
+        Intended joint angles.
+    qd_int_hip, qd_int_knee : output [rad/s]
+        Intended joint velocities.
+    qdd_int_hip, qdd_int_knee : output [rad/s2]
+        Intended joint accelerations.
+    int_x, int_y : output [m]
+        Intended ankle position in the hip frame.
+    height [m], mass [kg], subject [1] : parameter
+        Body (segment lengths from Winter's tables).
+    phase_offset : parameter [1]
+        Gait phase at walk_start (0.5 for the contralateral leg).
+    intention_kind, stride_period [s], obstacle_height [m], obstacle_clearance [m], obstacle_x [m],
+    step_length_change [m], modification_start [s], modification_stop [s], walk_start [s], walk_stop [s],
+    transition_time [s] : parameter
+        As :class:`HumanLeg`.
+    """
+
+    PORTS = (
+        out("q_int_hip", "rad", 0.0, "intended hip angle"),
+        out("q_int_knee", "rad", 0.0, "intended knee angle"),
+        out("qd_int_hip", "rad/s", 0.0, "intended hip velocity"),
+        out("qd_int_knee", "rad/s", 0.0, "intended knee velocity"),
+        out("qdd_int_hip", "rad/s2", 0.0, "intended hip acceleration"),
+        out("qdd_int_knee", "rad/s2", 0.0, "intended knee acceleration"),
+        out("int_x", "m", 0.0, "intended ankle x in the hip frame"),
+        out("int_y", "m", 0.0, "intended ankle y in the hip frame"),
+    ) + _body_ports() + (par("phase_offset", "1", 0.0, "gait phase at walk_start", min=0.0, max=0.999),) + _intention_ports()
+    PERIOD_NS = 1_250_000
+    FEEDTHROUGH = {}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        p = self.p
+        try:
+            _, height, mass = _body(p)
+            seg = leg_segments(height, mass)
+            ip = replace(
+                _intention_from(p, p["phase_offset"]),
+                thigh_length=seg.thigh.length,
+                shank_length=seg.shank_foot.length,
+            )
+            self.core = Intention(ip)
+        except HumanModelError as exc:
+            raise ParameterError(f"component {self.name}: {exc}") from exc
+        self._write(start_ns * 1e-9)
+
+    def _write(self, t: float) -> None:
+        q = self.core.evaluate(t)
+        y = self.y
+        y[0:6] = q
+        y[6], y[7] = self.core.ankle(q[0], q[1])
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self._write((t_ns + dt_ns) * 1e-9)
+
+    def _get_state(self):
+        return None
+
+    def _set_state(self, state) -> None:
+        pass
