@@ -124,6 +124,9 @@ def complete_model_description(fmu: Path, cls: type[Component], stop_time: float
         typ = sv.find("Real")
         if typ is not None:
             typ.set("unit", port.unit)
+            if typ.get("start") is not None:
+                # pythonfmu writes 16 significant digits, which does not round-trip every double
+                typ.set("start", _fmt(comp.p[name] if port.causality is Causality.PARAMETER else port.start))
             if port.unit not in units:
                 units.append(port.unit)
             if port.min is not None:
