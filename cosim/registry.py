@@ -28,6 +28,7 @@ _BUILTINS: dict[str, str] = {
     "pd_position": "fmus.examples:PDPositionController",
     "gain": "fmus.examples:Gain",
     "integrator": "fmus.examples:Integrator",
+    "min": "fmus.examples:Minimum",
     # robot plants (Exudyn)
     "llrr2": "fmus.plant:LLRR2Plant",
     "llrr2_human": "fmus.plant:LLRR2HumanPlant",
@@ -43,6 +44,7 @@ _BUILTINS: dict[str, str] = {
     "htda": "fmus.interaction:HTDATask",
     "am_joint": "fmus.interaction:AdmittanceJoint",
     "tda_joint": "fmus.interaction:TDAJoint",
+    "tda_predictor": "fmus.interaction:TDAPredictor",
     "virtual_interaction_force": "fmus.interaction:VirtualInteractionForce",
     "cuff_interaction": "fmus.sensing:CuffInteraction",
     # assistance and tracking layer (800 Hz), TD-MACCS parts, safety

@@ -13,7 +13,7 @@ from scipy.linalg import expm
 from cosim.component import Component
 from cosim.ports import inp, out, par
 
-__all__ = ["MassSpringDamper", "PDPositionController", "Gain", "Integrator"]
+__all__ = ["MassSpringDamper", "PDPositionController", "Gain", "Integrator", "Minimum"]
 
 
 class MassSpringDamper(Component):
@@ -182,3 +182,29 @@ class Integrator(Component):
 
     def _get_state(self):
         return None
+
+
+class Minimum(Component):
+    """y = min(a, b), with direct feedthrough (e.g. TD-MACCS eq. 18, r0 = min over the legs).
+
+    Ports
+    -----
+    a : input [1]
+    b : input [1]
+    y : output [1]
+        The smaller of the two.
+    """
+
+    PORTS = (
+        inp("a", "1", 1.0, "first value"),
+        inp("b", "1", 1.0, "second value"),
+        out("y", "1", 1.0, "min(a, b)"),
+    )
+    FEEDTHROUGH = {"y": ("a", "b")}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        self.y[0] = min(self.u[0], self.u[1])
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self.y[0] = min(self.u[0], self.u[1])

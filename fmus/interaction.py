@@ -71,6 +71,7 @@ from cosim.ports import PortType, inp, out, par
 
 __all__ = [
     "TDAJoint",
+    "TDAPredictor",
     "AdmittanceJoint",
     "TDATask",
     "AdmittanceTask",
@@ -269,6 +270,59 @@ class TDAJoint(_TDAMixin):
 
     def _gains(self):
         return (self.p["deformation_factor_hip"], self.p["deformation_factor_knee"])
+
+
+class TDAPredictor(_TDAMixin):
+    """The TD-MACCS desired-trajectory predictor: TDA with the deformation factor as an input.
+
+    Zhou 2024 (TD-MACCS), eqs 10-14: Gamma(u, t) = Gamma(0, t) + V(t) u,
+    V(t) = delta H tau_IA^T(t_s), H = W beta / ((p + delta) ||W||), the same
+    motor primitive as the 2021 TDA (Zhou 2021, eq. 3). The diagonal
+    deformation factor u comes from the multi-modal regulator (eq. 16) at run
+    time, so each update adds ``delta H (u * tau_IA)`` to the window. The
+    online DMP gives no reference p seconds ahead, so the window holds the
+    deviation from the DMP output and the desired trajectory is the current
+    DMP output plus that deviation (ERRATA, TD-MACCS eqs 10-14); this is the
+    same as deforming the reference itself.
+
+    Ports
+    -----
+    tau_int_hip, tau_int_knee : input [N.m]
+        Truncated interaction torque tau_IA (eq. 9, the regulator's output).
+    q_ref_hip, q_ref_knee : input [rad]
+        Reference (DMP) trajectory.
+    qd_ref_hip, qd_ref_knee : input [rad/s]
+        Reference velocity.
+    u_hip, u_knee : input [rad/(N.m)]
+        Deformation factor from the regulator (eq. 16), held over the step.
+    q_d_hip, q_d_knee : output [rad]
+        Desired trajectory, reference plus the window deviation at t + P.
+    qd_d_hip, qd_d_knee : output [rad/s]
+        Desired velocity.
+    deformation_hip, deformation_knee : output [rad]
+        Desired minus reference.
+    prediction_time : parameter [s]
+        p; a whole number of window samples.
+    samples_per_update : parameter [1]
+        Window samples per update.
+    normalisation : parameter [1]
+        0 = zhou2021 (the TD-MACCS form, eq. 14), 1 = losey2018.
+    """
+
+    PORTS = _JOINT_IO + (
+        inp("u_hip", "rad/(N.m)", 0.0, "deformation factor u, hip (regulator eq. 16)", min=0.0),
+        inp("u_knee", "rad/(N.m)", 0.0, "deformation factor u, knee (regulator eq. 16)", min=0.0),
+    ) + _TDA_COMMON
+    FEEDTHROUGH = _JOINT_FEEDTHROUGH
+
+    def _gains(self):
+        return (1.0, 1.0)  # u enters with the torque, per update
+
+    def _advance(self, f):
+        u = self.u
+        f[0] *= u[6]  # Zhou 2024, eq. 13: V(t) u with u = diag(u_hip, u_knee)
+        f[1] *= u[7]
+        return self._core.update(self._state, f)
 
 
 class TDATask(_TDAMixin):
