@@ -76,8 +76,13 @@ def interaction_from_cuffs(geo: CuffGeometry, q_hip: float, q_knee: float, f_thi
     L1, L2, dt, dc = geo.thigh_length, geo.shank_length, geo.cuff_thigh, geo.cuff_calf
     tau_hip = dt * (c1 * f_thigh[0] + s1 * f_thigh[1]) + (L1 * c1 + dc * c12) * f_calf[0] + (L1 * s1 + dc * s12) * f_calf[1]
     tau_knee = -dc * (c12 * f_calf[0] + s12 * f_calf[1])
-    tau = np.array([tau_hip, tau_knee])
-    j = np.array([[L1 * c1 + L2 * c12, -L2 * c12], [L1 * s1 + L2 * s12, -L2 * s12]])
-    lam2 = geo.damping**2
-    force = j @ np.linalg.solve(j.T @ j + lam2 * np.eye(2), tau)
-    return tau, force
+    # F = J (J^T J + lambda^2 I)^-1 tau, the 2x2 solve written out (this runs at 800 Hz)
+    j00, j01, j10, j11 = L1 * c1 + L2 * c12, -L2 * c12, L1 * s1 + L2 * s12, -L2 * s12
+    lam2 = geo.damping * geo.damping
+    a00 = j00 * j00 + j10 * j10 + lam2
+    a01 = j00 * j01 + j10 * j11
+    a11 = j01 * j01 + j11 * j11 + lam2
+    det = max(a00 * a11 - a01 * a01, 1e-18)  # lambda = 0 at the straight knee: keep it finite
+    z0 = (a11 * tau_hip - a01 * tau_knee) / det
+    z1 = (a00 * tau_knee - a01 * tau_hip) / det
+    return np.array([tau_hip, tau_knee]), np.array([j00 * z0 + j01 * z1, j10 * z0 + j11 * z1])
