@@ -191,7 +191,7 @@ def _extra_commands(sub) -> None:
     """Subcommands that live with their layers (validate, sweep, hil), when present."""
     import importlib
 
-    for mod_name in ("cosim.scenario.validate_cli", "cosim.sweep.cli", "cosim.hil.cli"):
+    for mod_name in ("cosim.scenario.validate_cli", "cosim.sweep.cli", "cosim.ssp.cli", "cosim.hil.cli"):
         try:
             mod = importlib.import_module(mod_name)
         except ModuleNotFoundError as exc:

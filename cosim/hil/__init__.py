@@ -12,8 +12,9 @@ node           virtual MIT actuator node with a pluggable plant
 faults         :class:`FaultInjectingBus`
 realtime       :class:`RealTimeLoop` at 800 Hz with watchdog and clamping
 trace          ASC/BLF traces
+cia402         simulated CiA 402 drive (canopen LocalNode) for the canopen master
 """
 
 from __future__ import annotations
 
-__all__ = ["protocols", "dbc", "bus", "hub", "node", "faults", "realtime", "trace"]
+__all__ = ["protocols", "dbc", "bus", "hub", "node", "faults", "realtime", "trace", "cia402"]

@@ -24,7 +24,9 @@ key                  effect
                      changing the faults at time ``t`` after the start
 ===================  ======================================================
 
-Times count from the wrapper's creation (or :meth:`FaultInjectingBus.restart_clock`).
+Script times count from the wrapper's creation (or
+:meth:`FaultInjectingBus.restart_clock`) on the ``clock`` given; delays and
+receive timeouts always run on the real monotonic clock.
 A node id is what ``node_of(arbitration_id, data)`` returns (by default the
 arbitration id; the MIT protocol gives the motor id of a reply).
 Counters of every fault are in :attr:`FaultInjectingBus.counts`.
@@ -90,6 +92,11 @@ class FaultInjectingBus(can.BusABC):
         ``(arbitration_id, data) -> node id``.
     clock : callable
         Monotonic clock [s].
+    owns_bus : bool
+        Shut the wrapped bus down with this one.
+    armed : bool
+        Inject from the start; if False, traffic passes untouched until
+        :meth:`arm` (the real-time loop arms the bus after its startup handshake).
     """
 
     def __init__(
@@ -98,6 +105,8 @@ class FaultInjectingBus(can.BusABC):
         config: Mapping[str, Any],
         node_of: Callable[[int, bytes], int] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        owns_bus: bool = True,
+        armed: bool = True,
     ):
         cfg = dict(config)
         seed = cfg.pop("seed", 0)
@@ -112,6 +121,8 @@ class FaultInjectingBus(can.BusABC):
             self._events.append((at, _check(ev, f"events[{i}]")))
         self._events.sort(key=lambda e: e[0])
         self.inner = bus
+        self.owns_bus = owns_bus
+        self.armed = armed
         self.node_of = node_of or (lambda arb, data: arb)
         self.clock = clock
         self.rng = np.random.default_rng(seed)
@@ -125,6 +136,11 @@ class FaultInjectingBus(can.BusABC):
     def restart_clock(self) -> None:
         """Let the fault script's time start now."""
         self.t0 = self.clock()
+
+    def arm(self) -> None:
+        """Start injecting now (the script's time starts now too)."""
+        self.restart_clock()
+        self.armed = True
 
     # -------------------------------------------------------------- the script
     def active(self, now: float | None = None) -> dict[str, Any]:
@@ -167,6 +183,9 @@ class FaultInjectingBus(can.BusABC):
 
     # ------------------------------------------------------------------ BusABC
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if not self.armed:
+            self.inner.send(msg, timeout)
+            return
         now = self.clock()
         cfg = self.active(now)
         stopped, off = self._stopped(cfg, now - self.t0)
@@ -185,12 +204,16 @@ class FaultInjectingBus(can.BusABC):
         self.inner.send(msg, timeout)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        start = self.clock()
-        deadline = None if timeout is None else start + timeout
+        if not self.armed:
+            return self.inner.recv(timeout), False
+        # waiting and delays run on the real monotonic clock; the script on self.clock
+        real = time.monotonic
+        deadline = None if timeout is None else real() + timeout
         while True:
-            now = self.clock()
-            cfg = self.active(now)
-            stopped, off = self._stopped(cfg, now - self.t0)
+            now = real()
+            t_script = self.clock()
+            cfg = self.active(t_script)
+            stopped, off = self._stopped(cfg, t_script - self.t0)
             if self._delayed and self._delayed[0][0] <= now:
                 _, _, msg = heapq.heappop(self._delayed)
                 if not (stopped or off):
@@ -203,9 +226,7 @@ class FaultInjectingBus(can.BusABC):
                 wait = until if wait is None else min(wait, until)
             msg = self.inner.recv(timeout=wait)
             if msg is None:
-                if deadline is not None and self.clock() >= deadline and not (
-                    self._delayed and self._delayed[0][0] <= self.clock()
-                ):
+                if deadline is not None and real() >= deadline and not (self._delayed and self._delayed[0][0] <= real()):
                     return None, False
                 continue
             if off:
@@ -225,7 +246,7 @@ class FaultInjectingBus(can.BusABC):
             if delay > 0.0:
                 self.counts["delayed"] += 1
                 self._seq += 1
-                heapq.heappush(self._delayed, (self.clock() + delay, self._seq, msg))
+                heapq.heappush(self._delayed, (real() + delay, self._seq, msg))
                 continue
             self.counts["passed"] += 1
             return msg, False
@@ -238,4 +259,5 @@ class FaultInjectingBus(can.BusABC):
 
     def shutdown(self) -> None:
         super().shutdown()
-        self.inner.shutdown()
+        if self.owns_bus:
+            self.inner.shutdown()

@@ -355,14 +355,19 @@ def run_hub_with_mit_node(
     command_timeout_s: float = 0.05,
     spin: bool = False,
     stats_out: Any = None,
+    realtime_priority: int | None = None,
 ) -> None:
     """Process target: a hub on 127.0.0.1 with the virtual MIT node inside it (no TCP hop for the node).
 
     The controller reaches it with the stock socketcand client on the port put
     in ``port_out``. ``spin`` makes the hub poll without sleeping (lower and
-    steadier latency at the cost of one busy core).
+    steadier latency at the cost of one busy core); ``realtime_priority``
+    attempts ``SCHED_FIFO`` for this process (quiet fallback).
     """
     from .hub import SocketcandHub
+    from .realtime import try_realtime_priority
+
+    try_realtime_priority(realtime_priority)
 
     hub = SocketcandHub(port=0)
     bus = hub.attach_local(channel)

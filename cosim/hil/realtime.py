@@ -17,12 +17,18 @@ Timing semantics of one cycle ``k`` (period ``T``, scheduled start
    inside the promised two periods.
 4. **Send** the command computed at the end of cycle ``k-1``.
 5. **Receive** until every joint has replied or until ``t_k + receive_window
-   T``; a reply in this window is *on time* and gives one round trip (send to
-   receipt). A joint with no reply in the window counts as *missing*.
+   T`` (blocking until ``spin_s`` before that deadline, then polling); a reply in this window is *on time* and gives one round trip (send to
+   receipt) unless the bus stamped it before this cycle's command was sent
+   (then it answers an older command and is *late*; MIT replies carry no
+   sequence number). A joint with no on-time reply counts as *missing*.
 6. **Control**: the controller is called with the newest feedback and its
    age; its command is checked (NaN/inf -> safe state), passed through the
    optional supervisor, the watchdog, and clamped to each actuator's ranges
    and the configured limits; the result is sent in step 4 of cycle ``k+1``.
+
+Startup: *enter motor mode* to every joint (retried every 0.1 s) until each
+has answered; then a :class:`~cosim.hil.faults.FaultInjectingBus` is armed
+(its script's time starts) and cycle 0 starts one period later.
 
 A cycle *misses its deadline* when its work ends after ``t_{k+1}``; cycles
 overrun entirely are skipped (and counted as missed). Feedback is rejected
@@ -139,10 +145,15 @@ class LoopConfig:
         Time allowed for every joint to answer at the start [s].
     record_commands : bool
         Keep the sent commands per cycle in the result.
+    use_frame_timestamps : bool
+        Date feedback by the bus's timestamp of the frame (hub or kernel
+        receive time) rather than by when the loop read it: the age then
+        includes transport delays, and a reply stamped before this cycle's
+        command is known to answer an older one (counted late).
     """
 
     rate_hz: float = 800.0
-    receive_window: float = 0.6
+    receive_window: float = 0.7
     spin_s: float = 0.0002
     realtime_priority: int | None = 10
     torque_limit: float | Sequence[float] = math.inf
@@ -154,6 +165,7 @@ class LoopConfig:
     exit_on_end: bool = True
     startup_timeout_s: float = 2.0
     record_commands: bool = True
+    use_frame_timestamps: bool = True
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
 
@@ -345,6 +357,7 @@ class RealTimeLoop:
             "watchdog_trips": 0, "emergency_stops": 0,
         }
         self._t0 = 0.0
+        self._wall_offset = time.time() - time.perf_counter()
         self._replied = np.zeros(n, dtype=bool)
         self._sent_at = np.zeros(n)
 
@@ -371,6 +384,13 @@ class RealTimeLoop:
     def _accept(self, msg: can.Message, t_recv: float, on_time: bool, rtt: np.ndarray | None) -> None:
         if self.trace is not None:
             self.trace.on_message(msg)
+        # when the bus stamped the frame (socketcand hub, kernel): that is when the
+        # sample left the drive side, in this loop's perf_counter time
+        t_frame = t_recv
+        if self.config.use_frame_timestamps and msg.timestamp:
+            tf = msg.timestamp - self._wall_offset
+            if t_recv - 1.0 < tf <= t_recv:
+                t_frame = tf
         if msg.is_error_frame:
             self.counters["foreign_frames"] += 1
             return
@@ -383,6 +403,8 @@ class RealTimeLoop:
             self.counters["foreign_frames"] += 1
             return
         j, q, qd, tau, err = r
+        if on_time and t_frame < self._sent_at[j]:
+            on_time = False  # stamped before this cycle's command: the answer to an older one
         if on_time:
             if not self._replied[j]:
                 self._replied[j] = True
@@ -399,12 +421,14 @@ class RealTimeLoop:
             self.counters["rejected_implausible"] += 1
             return
         if self.fb.valid[j]:
-            dt = t_recv - self.fb.t_received[j]
+            dt = t_frame - self.fb.t_received[j]
+            if dt < 0.0:  # older than what we have
+                return
             if abs(q - self.fb.q[j]) > pl.max_speed * dt + pl.position_tolerance:
                 self.counters["rejected_implausible"] += 1
                 return
         self.fb.q[j], self.fb.qd[j], self.fb.tau[j] = q, qd, tau
-        self.fb.t_received[j] = t_recv
+        self.fb.t_received[j] = t_frame
         self.fb.valid[j] = True
 
     def _drain(self) -> None:
@@ -415,14 +439,17 @@ class RealTimeLoop:
             self._accept(msg, time.perf_counter(), False, None)
 
     def _receive_until(self, deadline: float, rtt: np.ndarray) -> None:
+        # block until spin_s before the deadline, then poll: a blocking wait's
+        # wake-up can be hundreds of microseconds late on a loaded machine
         self._replied[:] = False
+        spin = self.config.spin_s
         while not self._replied.all():
             remaining = deadline - time.perf_counter()
             if remaining <= 0.0:
                 break
-            msg = self.bus.recv(timeout=remaining)
+            msg = self.bus.recv(timeout=remaining - spin if remaining > spin else 0.0)
             if msg is None:
-                break
+                continue
             self._accept(msg, time.perf_counter(), True, rtt)
         self.counters["replies_missing"] += int(self.n - self._replied.sum())
 
@@ -478,18 +505,31 @@ class RealTimeLoop:
 
     # --------------------------------------------------------------------- run
     def _startup(self) -> None:
+        """Enter motor mode (or a zero command) to every joint until all answer the same round."""
         deadline = time.perf_counter() + self.config.startup_timeout_s
-        frames = self.protocol.enter_frames() if self.config.enter_motor_mode else self.protocol.command_frames(
-            *(np.zeros(self.n) for _ in range(5))
+        z = np.zeros(self.n)
+        frames = self.protocol.enter_frames() if self.config.enter_motor_mode else self.protocol.command_frames(z, z, z, z, z)
+        # a round counts when every joint answered it and no answer is already half a watchdog timeout old
+        max_age = 0.5 * self.config.watchdog.feedback_timeout_s
+        fresh = lambda: (  # noqa: E731
+            self.fb.valid.all()
+            and bool(np.all(self.fb.t_received >= t_round))
+            and bool(np.all(time.perf_counter() - self.fb.t_received < max_age))
         )
-        while not self.fb.valid.all():
-            self._send(frames)
+        while True:
+            self.fb.valid[:] = False
+            t_round = self._send(frames)
             t_retry = min(deadline, time.perf_counter() + 0.1)
-            while not self.fb.valid.all() and time.perf_counter() < t_retry:
+            while not fresh() and time.perf_counter() < t_retry:
                 msg = self.bus.recv(timeout=max(0.0, t_retry - time.perf_counter()))
                 if msg is not None:
                     self._accept(msg, time.perf_counter(), False, None)
-            if time.perf_counter() >= deadline and not self.fb.valid.all():
+            if fresh():
+                break
+            # drain what is left of this round before the next one
+            while self.bus.recv(timeout=0.0) is not None:
+                pass
+            if time.perf_counter() >= deadline:
                 missing = [m for j, m in enumerate(self.protocol.motor_ids) if not self.fb.valid[j]]
                 raise HILError(f"real-time loop: motors {missing} did not answer within {self.config.startup_timeout_s} s")
         self.counters["replies_late"] = 0
@@ -508,6 +548,9 @@ class RealTimeLoop:
         scheduler = try_realtime_priority(cfg.realtime_priority)
         try:
             self._startup()
+            arm = getattr(self.bus, "arm", None)
+            if callable(arm):  # a fault-injecting bus: its script starts with the run
+                arm()
             # first command from the startup feedback
             self.command.copy_from(self.safe)
             t0 = self._t0 = time.perf_counter() + T

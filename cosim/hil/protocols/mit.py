@@ -139,16 +139,13 @@ class MitModel:
                     f"MIT model {self.name}: {field} range [{lo}, {hi}] must be finite with max > min"
                 )
 
-    # float32 values of the limits, computed once (the codec's hot path).
-    def _ranges32(self) -> tuple[tuple[float, float], ...]:
-        f = _f32
-        return (
-            (f(self.position_min), f(self.position_max)),
-            (f(self.velocity_min), f(self.velocity_max)),
-            (f(self.kp_min), f(self.kp_max)),
-            (f(self.kd_min), f(self.kd_max)),
-            (f(self.torque_min), f(self.torque_max)),
-        )
+    # float32 (lo, hi, span, 2**bits - 1) of each field, computed once (the codec's hot path).
+    def _ranges32(self) -> tuple[tuple[float, float, float, float], ...]:
+        out = []
+        for field, bits in (("position", 16), ("velocity", 12), ("kp", 12), ("kd", 12), ("torque", 12)):
+            lo, hi = _f32(getattr(self, f"{field}_min")), _f32(getattr(self, f"{field}_max"))
+            out.append((lo, hi, _f32(hi - lo), float((1 << bits) - 1)))
+        return tuple(out)
 
 
 def _ak(name: str, velocity: float, torque: float) -> MitModel:
@@ -180,13 +177,27 @@ def get_mit_model(model: str | MitModel) -> MitModel:
         raise MitCodecError(f"unknown MIT actuator model {model!r}; known: {', '.join(sorted(MIT_MODELS))}") from None
 
 
-_F32 = np.float32
 _PACK_F32 = struct.Struct("<f")
 
 
-def _f32(x: float) -> float:
+def _f32(x: float, _pack=_PACK_F32.pack, _unpack=_PACK_F32.unpack) -> float:
     """``x`` rounded to the nearest float32 (as a Python float)."""
-    return _PACK_F32.unpack(_PACK_F32.pack(x))[0]
+    return _unpack(_pack(x))[0]
+
+
+def _f2u(x: float, lo: float, hi: float, span: float, maxu: float, _f32=_f32) -> int:
+    """float_to_uint with float32 ``lo``, ``hi``, ``span`` already rounded (the hot path)."""
+    try:
+        v = _f32(x)
+    except OverflowError:  # beyond the float32 range: clamp like an infinity
+        v = hi if x > 0 else lo
+    # fminf(fmaxf(lo, v), hi): fmaxf returns lo for a NaN v
+    v = lo if not v >= lo else (hi if v > hi else v)
+    return int(_f32(_f32(_f32(v - lo) * maxu) / span))
+
+
+def _u2f(u: int, lo: float, span: float, maxu: float, _f32=_f32) -> float:
+    return _f32(_f32(_f32(u * span) / maxu) + lo)
 
 
 # Single-precision arithmetic done in double and rounded once to float32 is
@@ -215,15 +226,8 @@ def float_to_uint(x: float, x_min: float, x_max: float, bits: int) -> int:
         The unsigned field value in ``[0, 2**bits - 1]``.
     """
     lo, hi = _f32(x_min), _f32(x_max)
-    try:
-        v = _f32(x)
-    except OverflowError:  # beyond the float32 range: clamp like an infinity
-        v = hi if x > 0 else lo
-    # fminf(fmaxf(lo, v), hi): fmaxf returns lo for a NaN v
-    v = lo if not v >= lo else (hi if v > hi else v)
-    span = _f32(hi - lo)
     # (int)((x-offset)*((float)((1<<bits)-1))/span), all single precision
-    return int(_f32(_f32(_f32(v - lo) * _MAXU[bits]) / span))
+    return _f2u(x, lo, hi, _f32(hi - lo), _MAXU[bits])
 
 
 def uint_to_float(x_int: int, x_min: float, x_max: float, bits: int) -> float:
@@ -244,8 +248,7 @@ def uint_to_float(x_int: int, x_min: float, x_max: float, bits: int) -> float:
         The value [field unit] (a float32 widened to float).
     """
     lo, hi = _f32(x_min), _f32(x_max)
-    span = _f32(hi - lo)
-    return _f32(_f32(_f32(float(x_int) * span) / _MAXU[bits]) + lo)
+    return _u2f(float(x_int), lo, _f32(hi - lo), _MAXU[bits])
 
 
 @dataclass(frozen=True)
@@ -305,12 +308,12 @@ class MitFeedback:
 
 def encode_command_raw(model: MitModel, position: float, velocity: float, kp: float, kd: float, torque: float) -> bytes:
     """Pack one command into 8 bytes (clamped to the model's ranges); see :func:`encode_command`."""
-    (pl, ph), (vl, vh), (kpl, kph), (kdl, kdh), (tl, th) = _ranges_of(model)
-    p = float_to_uint(position, pl, ph, 16)
-    v = float_to_uint(velocity, vl, vh, 12)
-    a = float_to_uint(kp, kpl, kph, 12)
-    d = float_to_uint(kd, kdl, kdh, 12)
-    t = float_to_uint(torque, tl, th, 12)
+    rp, rv, rkp, rkd, rt = _ranges_of(model)
+    p = _f2u(position, *rp)
+    v = _f2u(velocity, *rv)
+    a = _f2u(kp, *rkp)
+    d = _f2u(kd, *rkd)
+    t = _f2u(torque, *rt)
     # Katz 2018 firmware, pack_cmd
     return bytes(
         (
@@ -378,13 +381,13 @@ def decode_command(model: MitModel, data: bytes) -> MitCommand:
     if bytes(data) in _SPECIAL:
         raise MitCodecError(f"MIT command: payload {bytes(data).hex()} is the {_SPECIAL[bytes(data)]} special frame")
     p, v, a, d, t = unpack_command_fields(data)
-    (pl, ph), (vl, vh), (kpl, kph), (kdl, kdh), (tl, th) = _ranges_of(model)
+    rp, rv, rkp, rkd, rt = _ranges_of(model)
     return MitCommand(
-        position=uint_to_float(p, pl, ph, 16),
-        velocity=uint_to_float(v, vl, vh, 12),
-        kp=uint_to_float(a, kpl, kph, 12),
-        kd=uint_to_float(d, kdl, kdh, 12),
-        torque=uint_to_float(t, tl, th, 12),
+        position=_u2f(p, rp[0], rp[2], rp[3]),
+        velocity=_u2f(v, rv[0], rv[2], rv[3]),
+        kp=_u2f(a, rkp[0], rkp[2], rkp[3]),
+        kd=_u2f(d, rkd[0], rkd[2], rkd[3]),
+        torque=_u2f(t, rt[0], rt[2], rt[3]),
     )
 
 
@@ -416,10 +419,10 @@ def encode_reply(
     """
     if not 0 <= motor_id <= 0xFF:
         raise MitCodecError(f"MIT reply: motor id {motor_id} is not in 0..255")
-    (pl, ph), (vl, vh), _, _, (tl, th) = _ranges_of(model)
-    p = float_to_uint(position, pl, ph, 16)
-    v = float_to_uint(velocity, vl, vh, 12)
-    t = float_to_uint(torque, tl, th, 12)
+    rp, rv, _, _, rt = _ranges_of(model)
+    p = _f2u(position, *rp)
+    v = _f2u(velocity, *rv)
+    t = _f2u(torque, *rt)
     # Katz 2018 firmware, pack_reply
     head = (motor_id, p >> 8, p & 0xFF, v >> 4, ((v & 0xF) << 4) | (t >> 8), t & 0xFF)
     if temperature is None and error_code is None:
@@ -444,7 +447,7 @@ def decode_reply(model: MitModel, data: bytes) -> MitFeedback:
     n = len(data)
     if n != 6 and n != 8:
         raise MitCodecError(f"MIT reply: payload of {n} bytes, expected 6 or 8")
-    (pl, ph), (vl, vh), _, _, (tl, th) = _ranges_of(model)
+    rp, rv, _, _, rt = _ranges_of(model)
     p = (data[1] << 8) | data[2]
     v = (data[3] << 4) | (data[4] >> 4)
     t = ((data[4] & 0xF) << 8) | data[5]
@@ -454,9 +457,9 @@ def decode_reply(model: MitModel, data: bytes) -> MitFeedback:
         error = int(data[7])
     return MitFeedback(
         motor_id=data[0],
-        position=uint_to_float(p, pl, ph, 16),
-        velocity=uint_to_float(v, vl, vh, 12),
-        torque=uint_to_float(t, tl, th, 12),
+        position=_u2f(p, rp[0], rp[2], rp[3]),
+        velocity=_u2f(v, rv[0], rv[2], rv[3]),
+        torque=_u2f(t, rt[0], rt[2], rt[3]),
         temperature=temperature,
         error_code=error,
     )

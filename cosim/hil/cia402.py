@@ -1,0 +1,270 @@
+"""A simulated CiA 402 drive (CANopen) in cyclic synchronous torque mode.
+
+:class:`SimulatedCia402Drive` is a ``canopen.LocalNode`` with the drive's
+behaviour, so that the unmodified ``canopen`` master
+(``canopen.BaseNode402``) configures and enables it as it would a real drive:
+
+* **SDO** server for every object of ``data/cia402_drive.eds`` (canopen's
+  ``SdoServer``);
+* **NMT** slave with **heartbeat** (producer time 0x1017, canopen's ``NmtSlave``);
+* **PDO**: the mappings the master writes by SDO (0x1400../0x1600..,
+  0x1800../0x1A00..) are (re)loaded when they change; RPDOs are applied on
+  reception (event-driven, transmission type 255) or at the next SYNC
+  (types 0..240); synchronous TPDOs are sent on every **SYNC**;
+* the **CiA 402 state machine** on the controlword 0x6040 (by SDO or RPDO),
+  reported in the statusword 0x6041 with the bit patterns of CiA 402
+  (and of ``canopen.profiles.p402.State402.SW_MASK``);
+* modes of operation 0x6060 mirrored in 0x6061; supported modes 0x6502 =
+  cyclic synchronous torque only;
+* **cyclic synchronous torque**: at each SYNC in OPERATION ENABLED and mode
+  10, the target torque 0x6071 (per mille of the rated torque 0x6076)
+  drives the plant over the time since the previous SYNC; position 0x6064
+  [increments, ``INCREMENTS_PER_RAD``], velocity 0x606C [increments/s] and
+  torque 0x6077 [per mille] are reported;
+* an **EMCY** (error code 0x8611, "control: torque limit" in this simulation)
+  when the target torque exceeds the maximum torque 0x6072; the drive then
+  enters FAULT (fault reset, controlword bit 7, leaves it).
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import canopen
+import numpy as np
+from canopen import objectdictionary as od
+from canopen.objectdictionary import datatypes as dt
+
+from .node import DampedJointPlant, JointPlant
+
+__all__ = ["CIA402_EDS", "build_drive_od", "SimulatedCia402Drive", "run_cia402_drive", "INCREMENTS_PER_RAD", "STATUS"]
+
+CIA402_EDS = Path(__file__).resolve().parent / "data" / "cia402_drive.eds"
+INCREMENTS_PER_RAD = 10_000.0
+MODE_CST = 10
+
+# statusword values (CiA 402, table of device states; canopen State402.SW_MASK)
+STATUS = {
+    "NOT READY TO SWITCH ON": 0x00,
+    "SWITCH ON DISABLED": 0x40,
+    "READY TO SWITCH ON": 0x21,
+    "SWITCHED ON": 0x23,
+    "OPERATION ENABLED": 0x27,
+    "QUICK STOP ACTIVE": 0x07,
+    "FAULT REACTION ACTIVE": 0x0F,
+    "FAULT": 0x08,
+}
+
+
+def _var(name: str, index: int, sub: int, dtype: int, access: str, default: int) -> od.ODVariable:
+    v = od.ODVariable(name, index, sub)
+    v.data_type, v.access_type, v.default = dtype, access, default
+    return v
+
+
+def _record(name: str, index: int, entries: list[tuple[str, int, int, str, int]]) -> od.ODRecord:
+    r = od.ODRecord(name, index)
+    for sname, sub, dtype, access, default in entries:
+        r.add_member(_var(sname, index, sub, dtype, access, default))
+    return r
+
+
+def build_drive_od(node_id: int = 1) -> od.ObjectDictionary:
+    """The drive's object dictionary (what ``data/cia402_drive.eds`` holds, for ``node_id``)."""
+    d = od.ObjectDictionary()
+    d.node_id = node_id
+    add = d.add_object
+    add(_var("Device type", 0x1000, 0, dt.UNSIGNED32, "ro", 0x00020192))  # CiA 402 servo drive
+    add(_var("Error register", 0x1001, 0, dt.UNSIGNED8, "ro", 0))
+    add(_var("Producer heartbeat time", 0x1017, 0, dt.UNSIGNED16, "rw", 0))
+    add(_record("Identity object", 0x1018, [
+        ("Number of entries", 0, dt.UNSIGNED8, "ro", 4),
+        ("Vendor-ID", 1, dt.UNSIGNED32, "ro", 0),
+        ("Product code", 2, dt.UNSIGNED32, "ro", 402),
+        ("Revision number", 3, dt.UNSIGNED32, "ro", 1),
+        ("Serial number", 4, dt.UNSIGNED32, "ro", 1),
+    ]))
+    for n in range(2):
+        add(_record(f"RPDO{n + 1} communication parameter", 0x1400 + n, [
+            ("Highest sub-index supported", 0, dt.UNSIGNED8, "ro", 2),
+            ("COB-ID used by RPDO", 1, dt.UNSIGNED32, "rw", (0x200 + 0x100 * n + node_id) | (0x80000000 if n else 0)),
+            ("Transmission type", 2, dt.UNSIGNED8, "rw", 255),
+        ]))
+        add(_record(f"RPDO{n + 1} mapping parameter", 0x1600 + n, [
+            ("Number of mapped objects", 0, dt.UNSIGNED8, "rw", 2 if n == 0 else 0),
+            *[(f"Mapping entry {k}", k, dt.UNSIGNED32, "rw",
+               ((0x60400010, 0x60710010)[k - 1] if n == 0 and k <= 2 else 0)) for k in range(1, 5)],
+        ]))
+        add(_record(f"TPDO{n + 1} communication parameter", 0x1800 + n, [
+            ("Highest sub-index supported", 0, dt.UNSIGNED8, "ro", 5),
+            ("COB-ID used by TPDO", 1, dt.UNSIGNED32, "rw", (0x180 + 0x100 * n + node_id) | (0x80000000 if n else 0)),
+            ("Transmission type", 2, dt.UNSIGNED8, "rw", 1),
+            ("Inhibit time", 3, dt.UNSIGNED16, "rw", 0),
+            ("Event timer", 5, dt.UNSIGNED16, "rw", 0),
+        ]))
+        add(_record(f"TPDO{n + 1} mapping parameter", 0x1A00 + n, [
+            ("Number of mapped objects", 0, dt.UNSIGNED8, "rw", 2 if n == 0 else 0),
+            *[(f"Mapping entry {k}", k, dt.UNSIGNED32, "rw",
+               ((0x60410010, 0x60770010)[k - 1] if n == 0 and k <= 2 else 0)) for k in range(1, 5)],
+        ]))
+    add(_var("Controlword", 0x6040, 0, dt.UNSIGNED16, "rw", 0))
+    add(_var("Statusword", 0x6041, 0, dt.UNSIGNED16, "ro", 0))
+    add(_var("Modes of operation", 0x6060, 0, dt.INTEGER8, "rw", 0))
+    add(_var("Modes of operation display", 0x6061, 0, dt.INTEGER8, "ro", 0))
+    add(_var("Position actual value", 0x6064, 0, dt.INTEGER32, "ro", 0))
+    add(_var("Velocity actual value", 0x606C, 0, dt.INTEGER32, "ro", 0))
+    add(_var("Target torque", 0x6071, 0, dt.INTEGER16, "rw", 0))
+    add(_var("Max torque", 0x6072, 0, dt.UNSIGNED16, "rw", 1000))
+    add(_var("Motor rated torque", 0x6076, 0, dt.UNSIGNED32, "rw", 10_000))  # mN.m
+    add(_var("Torque actual value", 0x6077, 0, dt.INTEGER16, "ro", 0))
+    add(_var("Supported drive modes", 0x6502, 0, dt.UNSIGNED32, "ro", 0x0200))  # CST only
+    return d
+
+
+def _u16(data: bytes) -> int:
+    return struct.unpack_from("<H", data)[0]
+
+
+class SimulatedCia402Drive:
+    """One simulated CiA 402 drive on a ``canopen.Network``.
+
+    Parameters
+    ----------
+    network : canopen.Network
+        Connected network (any python-can bus).
+    node_id : int
+        CANopen node id.
+    plant : JointPlant, optional
+        Plant of the joint (default: a damped rigid joint).
+    """
+
+    def __init__(self, network: canopen.Network, node_id: int = 1, plant: JointPlant | None = None):
+        self.node = canopen.LocalNode(node_id, build_drive_od(node_id))
+        self.plant = plant or DampedJointPlant(n_joints=1)
+        self.lock = threading.RLock()
+        self.state = "SWITCH ON DISABLED"  # NOT READY TO SWITCH ON passes automatically at power-up
+        self._last_cw = 0
+        self._pdo_dirty = True
+        self._t_sync: float | None = None
+        self.q = self.qd = self.tau = 0.0
+        self.sync_count = 0
+        self.emcy_sent = 0
+        network.add_node(self.node)
+        self.node.add_write_callback(self._on_write)
+        network.subscribe(0x80, self._on_sync)
+        self._set(0x6041, STATUS[self.state], "<H")
+        self.node.nmt.state = "PRE-OPERATIONAL"
+
+    # -------------------------------------------------------------- helpers
+    def _set(self, index: int, value: int, fmt: str) -> None:
+        self.node.data_store.setdefault(index, {})[0] = struct.pack(fmt, value)
+
+    def _get(self, index: int) -> int:
+        return self.node.sdo[index].raw
+
+    def _on_write(self, index: int, subindex: int, od: Any, data: bytes) -> None:
+        if 0x1400 <= index <= 0x1BFF:
+            self._pdo_dirty = True
+        elif index == 0x6040:
+            self._controlword(_u16(data))
+        elif index == 0x6060:
+            self._set(0x6061, struct.unpack_from("<b", data)[0], "<b")
+
+    # ---------------------------------------------------------- state machine
+    def _controlword(self, cw: int) -> None:
+        """CiA 402 device control (transitions 2-12, 15, 16)."""
+        with self.lock:
+            s, rising_reset = self.state, bool(cw & 0x80) and not (self._last_cw & 0x80)
+            self._last_cw = cw
+            if s == "FAULT":
+                if rising_reset:
+                    s = "SWITCH ON DISABLED"  # 15
+            elif not cw & 0x02:  # disable voltage: 7, 9, 10, 12
+                s = "SWITCH ON DISABLED"
+            elif not cw & 0x04:  # quick stop
+                s = "QUICK STOP ACTIVE" if s == "OPERATION ENABLED" else "SWITCH ON DISABLED"  # 11 / 7, 10
+            elif cw & 0x8F == 0x06:  # shutdown: 2, 6, 8
+                if s in ("SWITCH ON DISABLED", "SWITCHED ON", "OPERATION ENABLED"):
+                    s = "READY TO SWITCH ON"
+            elif cw & 0x8F == 0x07:  # switch on: 3, 5
+                if s in ("READY TO SWITCH ON", "OPERATION ENABLED"):
+                    s = "SWITCHED ON"
+            elif cw & 0x8F == 0x0F:  # enable operation: 4, 16
+                if s in ("SWITCHED ON", "QUICK STOP ACTIVE"):
+                    s = "OPERATION ENABLED"
+            self.state = s
+            self._set(0x6041, STATUS[s], "<H")
+
+    def _fault(self, code: int) -> None:
+        self.state = "FAULT"
+        self._set(0x6041, STATUS["FAULT"], "<H")
+        self.node.emcy.send(code, register=0x01)
+        self.emcy_sent += 1
+
+    # ------------------------------------------------------------------ PDOs
+    def _reload_pdos(self) -> None:
+        self.node.tpdo.read(from_od=False)  # from what the master wrote (or the EDS defaults)
+        self.node.rpdo.read(from_od=False)
+        for rpdo in self.node.rpdo.map.values():
+            rpdo.callbacks = [self._on_rpdo]
+        self.node.rpdo.subscribe()
+        self._pdo_dirty = False
+
+    def _on_rpdo(self, pdo_map: Any) -> None:
+        for var in pdo_map:
+            self.node.set_data(var.index, var.subindex, bytes(var.data))
+
+    def _on_sync(self, can_id: int, data: bytes, timestamp: float) -> None:
+        if self.node.nmt.state != "OPERATIONAL":
+            self._t_sync = None
+            return
+        with self.lock:
+            if self._pdo_dirty:
+                self._reload_pdos()
+            now = time.monotonic()
+            h = 0.0 if self._t_sync is None else min(now - self._t_sync, 0.1)
+            self._t_sync = now
+            self.sync_count += 1
+            rated = self._get(0x6076) * 1e-3  # mN.m -> N.m
+            target = self._get(0x6071)
+            if self.state == "OPERATION ENABLED" and abs(target) > self._get(0x6072):
+                self._fault(0x8611)
+            torque = 0.0
+            if self.state == "OPERATION ENABLED" and self._get(0x6061) == MODE_CST:
+                torque = target * 1e-3 * rated
+            q, qd, tau = self.plant.step(np.array([torque]), h)
+            self.q, self.qd, self.tau = float(q[0]), float(qd[0]), float(tau[0])
+            self._set(0x6064, int(round(self.q * INCREMENTS_PER_RAD)), "<i")
+            self._set(0x606C, int(round(self.qd * INCREMENTS_PER_RAD)), "<i")
+            self._set(0x6077, int(round(1e3 * self.tau / rated)) if rated else 0, "<h")
+            for tpdo in self.node.tpdo.map.values():
+                if tpdo.enabled and tpdo.trans_type is not None and tpdo.trans_type <= 240:
+                    for var in tpdo:
+                        var.set_data(self.node.get_data(var.index, var.subindex))
+                    tpdo.transmit()
+
+
+def run_cia402_drive(bus_config: Any, stop_event: Any, ready_event: Any = None, node_id: int = 1, stats_out: Any = None) -> None:
+    """``multiprocessing.Process`` target: one simulated drive on the bus of ``bus_config`` until ``stop_event``."""
+    import logging
+
+    from .bus import open_bus
+
+    logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+    network = canopen.Network(open_bus(bus_config))
+    network.connect()
+    try:
+        drive = SimulatedCia402Drive(network, node_id)
+        time.sleep(0.05)
+        if ready_event is not None:
+            ready_event.set()
+        while not stop_event.wait(0.05):
+            pass
+        if stats_out is not None:
+            stats_out.put({"sync_count": drive.sync_count, "state": drive.state, "q": drive.q, "emcy_sent": drive.emcy_sent})
+    finally:
+        network.disconnect()

@@ -1,0 +1,263 @@
+"""The 800 Hz loop against the virtual node in its own process, with injected faults.
+
+Each run is short (<= 0.6 s). The node (hub + MIT drives + damped joints) is
+one process shared by the module; every test connects its own client bus,
+wrapped in a FaultInjectingBus.
+"""
+
+import functools
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+from numpy.testing import assert_allclose, assert_array_equal
+
+from cosim.errors import HILError
+from cosim.hil import realtime
+from cosim.hil.bus import BusConfig, BusLoadError, open_bus
+from cosim.hil.faults import FaultInjectingBus
+from cosim.hil.node import DampedJointPlant, start_hub_with_mit_node
+from cosim.hil.protocols.mit_protocol import MitProtocol
+from cosim.hil.realtime import JointCommand, LoopConfig, RealTimeLoop, WatchdogConfig
+
+PROTO_OPTIONS = {"model": "AK80-9", "motor_ids": (1, 2)}
+T = 1.0 / 800.0
+
+
+@pytest.fixture(scope="module")
+def node_port():
+    proc, stop, port, stats = start_hub_with_mit_node(
+        PROTO_OPTIONS, functools.partial(DampedJointPlant, n_joints=2, inertia=0.05, damping=0.5)
+    )
+    yield port
+    stop.set()
+    stats.get(timeout=20)
+    proc.join(10)
+
+
+class Recorder:
+    """PD controller to 0.2 rad that keeps what it saw."""
+
+    def __init__(self, out=None):
+        self.q, self.age, self.t_received, self.out = [], [], [], out
+
+    def __call__(self, t, fb):
+        self.q.append(fb.q.copy())
+        self.t_received.append(fb.t_received.copy())
+        self.age.append(fb.age.copy())
+        if self.out is not None:
+            return self.out(t, fb)
+        return 10.0 * (0.2 - fb.q) - 0.5 * fb.qd
+
+
+def _run(port, faults, duration=0.5, controller=None, **cfg):
+    bus = FaultInjectingBus(
+        open_bus(BusConfig.socketcand(port)), faults, node_of=MitProtocol(**PROTO_OPTIONS).node_of, armed=False
+    )
+    controller = controller or Recorder()
+    cfg.setdefault("realtime_priority", None)  # the machine is shared: no SCHED_FIFO in tests
+    cfg.setdefault("watchdog", WatchdogConfig(feedback_timeout_s=0.025))
+    loop = RealTimeLoop(bus, MitProtocol(**PROTO_OPTIONS), controller, LoopConfig(**cfg))
+    try:
+        result = loop.run(duration)
+    finally:
+        bus.shutdown()
+    return loop, result, controller, bus
+
+
+def _sent(result):
+    """The recorded commands of the cycles that sent (skipped cycles stay NaN)."""
+    rows = ~np.isnan(result.sent["torque"][: result.n_cycles, 0])
+    return {k: v[: result.n_cycles][rows] for k, v in result.sent.items()}, rows
+
+
+def _assert_sent_within_limits(loop, result):
+    s, rows = _sent(result)
+    assert rows.sum() >= 0.5 * result.n_cycles
+    for k in ("position", "velocity", "kp", "kd", "torque"):
+        assert np.all(np.isfinite(s[k]))
+    assert np.all(s["torque"] >= loop.tau_lo - 1e-12) and np.all(s["torque"] <= loop.tau_hi + 1e-12)
+    assert np.all(s["kp"] >= 0) and np.all(s["kp"] <= loop.kp_hi + 1e-12)
+    assert np.all(s["kd"] >= 0) and np.all(s["kd"] <= loop.kd_hi + 1e-12)
+
+
+def _assert_safe_after_trip(loop, result):
+    s, rows = _sent(result)
+    tr = result.tripped[: result.n_cycles][rows]
+    assert tr.any()
+    for k in ("position", "velocity", "kp", "torque"):
+        assert_array_equal(s[k][tr], 0.0)
+    assert_allclose(s["kd"][tr], loop.config.watchdog.damping_kd, rtol=0)
+
+
+def test_nominal_run_tracks_and_counts(node_port):
+    loop, r, ctrl, _ = _run(node_port, {})
+    c = r.counters
+    n = r.n_cycles
+    assert n == 400
+    assert c["replies_on_time"] + c["replies_missing"] == 2 * (n - c["skipped_cycles"])
+    assert c["watchdog_trips"] == 0 and r.trip_time is None
+    assert c["rejected_malformed"] + c["rejected_implausible"] + c["rejected_error_code"] == 0
+    assert_allclose(loop.fb.q, [0.2, 0.2], atol=0.05)  # the PD settled on the node's damped joints
+    s = r.summary()
+    assert 0.0 < s["round_trip_median_us"] < 1250.0
+    assert s["compute_median_us"] > 0.0
+    _assert_sent_within_limits(loop, r)
+
+
+def test_lost_frames_counted_and_tolerated_below_threshold(node_port):
+    # 20 % of replies lost; the watchdog tolerates 25 ms (20 periods) without feedback
+    loop, r, _, bus = _run(node_port, {"seed": 2, "drop_rate": 0.2})
+    lost = bus.counts["dropped"]
+    assert lost > 0 and r.counters["replies_missing"] >= lost * 0.9
+    assert 0.1 < lost / (2 * r.n_cycles) < 0.3
+    assert r.counters["watchdog_trips"] == 0
+
+
+def test_lost_frames_beyond_threshold_trip(node_port):
+    loop, r, _, bus = _run(node_port, {"seed": 3, "drop_rate": 0.99}, duration=0.3)
+    assert r.counters["watchdog_trips"] == 1
+    _assert_safe_after_trip(loop, r)
+
+
+def test_late_frames_counted_and_tolerated(node_port):
+    # 2 ms extra latency: every reply misses its receive window and arrives in the next cycle
+    loop, r, ctrl, _ = _run(node_port, {"delay_s": 0.002, "jitter_s": 0.0005, "seed": 4}, duration=0.4)
+    c = r.counters
+    assert c["replies_late"] > 0.8 * 2 * r.n_cycles
+    assert c["replies_on_time"] < 0.05 * 2 * r.n_cycles
+    assert c["watchdog_trips"] == 0
+    ages = np.array(ctrl.age[50:])
+    assert np.median(ages) > 0.002  # the controller is told how old its feedback is
+    assert_allclose(loop.fb.q, [0.2, 0.2], atol=0.1)
+
+
+def test_silent_node_trips_within_two_periods_and_commands_go_safe(node_port):
+    timeout = 0.01
+    wd = WatchdogConfig(feedback_timeout_s=timeout, safe_state="damping", damping_kd=0.3)
+    big = lambda t, fb: np.array([1e6, -1e6])  # the controller asks for far too much torque
+    loop, r, _, bus = _run(
+        node_port, {"events": [{"at_s": 0.25, "silent_nodes": [2]}]}, duration=0.5, watchdog=wd,
+        controller=Recorder(big), torque_limit=5.0,
+    )
+    assert r.counters["watchdog_trips"] == 1 and bus.counts["silenced"] > 0
+    overshoot = r.trip_time - (r.last_valid_feedback[1] + timeout)
+    assert 0.0 < overshoot <= 2 * T, f"tripped {overshoot * 1e3:.3f} ms after the timeout"
+    _assert_safe_after_trip(loop, r)
+    s, rows = _sent(r)
+    before = ~r.tripped[: r.n_cycles][rows]
+    before[0] = False  # the first command comes from the startup feedback
+    assert_allclose(s["torque"][before], np.broadcast_to([5.0, -5.0], (before.sum(), 2)))
+    _assert_sent_within_limits(loop, r)
+
+
+def test_node_stopping_mid_run_trips(node_port):
+    wd = WatchdogConfig(feedback_timeout_s=0.01, safe_state="torque_off", estop_on_trip=True)
+    loop, r, _, bus = _run(node_port, {"stop_after_s": 0.2}, duration=0.4, watchdog=wd)
+    assert r.counters["watchdog_trips"] == 1 and r.counters["emergency_stops"] == 1
+    s, rows = _sent(r)
+    tr = r.tripped[: r.n_cycles][rows]
+    assert tr.any()
+    for k in ("position", "velocity", "kp", "kd", "torque"):
+        assert_array_equal(s[k][tr], 0.0)
+
+
+def test_bus_off_mid_run_is_survived_and_safe(node_port):
+    loop, r, _, bus = _run(node_port, {"bus_off_after_s": 0.2}, duration=0.4)
+    assert r.counters["send_errors"] > 0 and bus.counts["bus_off"] > 0
+    assert r.counters["watchdog_trips"] == 1
+    _assert_safe_after_trip(loop, r)
+
+
+def test_corrupted_feedback_rejected(node_port):
+    loop, r, ctrl, bus = _run(node_port, {"corrupt_rate": 0.5, "seed": 5}, duration=0.4)
+    c = r.counters
+    assert bus.counts["corrupted"] > 100
+    assert c["rejected_malformed"] + c["rejected_implausible"] + c["rejected_error_code"] > 0.3 * bus.counts["corrupted"]
+    q, t_rx = np.array(ctrl.q), np.array(ctrl.t_received)
+    # what reached the controller is physically possible: no jump beyond max speed * dt + tolerance
+    pl = loop.config.plausibility
+    assert np.all(np.abs(np.diff(q, axis=0)) <= pl.max_speed * np.diff(t_rx, axis=0) + pl.position_tolerance + 1e-12)
+    assert np.all(np.abs(q) < 1.0)
+    _assert_sent_within_limits(loop, r)
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    drop=st.floats(0.0, 0.5),
+    corrupt=st.floats(0.0, 0.5),
+    delay=st.sampled_from([0.0, 0.0005, 0.003]),
+    silent=st.sampled_from([[], [1], [2]]),
+    seed=st.integers(0, 1000),
+    out=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=2, max_size=2),
+)
+def test_no_fault_produces_a_command_beyond_a_limit(node_port, drop, corrupt, delay, silent, seed, out):
+    faults = {"seed": seed, "drop_rate": drop, "corrupt_rate": corrupt, "delay_s": delay,
+              "events": [{"at_s": 0.05, "silent_nodes": silent}]}
+    raw = np.array(out)
+    loop, r, _, _ = _run(node_port, faults, duration=0.15, controller=Recorder(lambda t, fb: raw), torque_limit=3.0,
+                         watchdog=WatchdogConfig(feedback_timeout_s=0.01))
+    _assert_sent_within_limits(loop, r)
+    assert np.all(np.abs(_sent(r)[0]["torque"]) <= 3.0)
+
+
+# ------------------------------------------------------------------ without a bus
+def _offline_loop(**cfg):
+    cfg.setdefault("realtime_priority", None)
+    return RealTimeLoop(bus=None, protocol=MitProtocol(**PROTO_OPTIONS), controller=lambda t, fb: np.zeros(2), config=LoopConfig(**cfg))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    fields=st.lists(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=2, max_size=2), min_size=5, max_size=5),
+    tripped=st.booleans(),
+)
+def test_make_safe_never_exceeds_limits(fields, tripped):
+    loop = _offline_loop(torque_limit=[4.0, 10.0], kp_limit=50.0, kd_limit=2.0)
+    loop.tripped = tripped
+    cmd = loop.make_safe(0.0, JointCommand(*(np.array(f) for f in fields)))
+    assert np.all(np.abs(cmd.torque) <= [4.0, 10.0])
+    assert np.all((0 <= cmd.kp) & (cmd.kp <= 50.0)) and np.all((0 <= cmd.kd) & (cmd.kd <= 2.0))
+    assert np.all(np.abs(cmd.position) <= 12.5) and np.all(np.abs(cmd.velocity) <= 50.0)
+    if tripped or not all(np.all(np.isfinite(f)) for f in fields):
+        assert_array_equal(cmd.torque, 0.0)
+        assert_array_equal(cmd.kp, 0.0)
+
+
+def test_make_safe_clamps_torque_array_and_handles_bad_shapes():
+    loop = _offline_loop(torque_limit=5.0)
+    assert_allclose(loop.make_safe(0.0, np.array([100.0, -100.0])).torque, [5.0, -5.0])
+    assert_allclose(loop.make_safe(0.0, np.array([1.0, 2.0, 3.0])).torque, [0.0, 0.0])  # wrong length: safe
+    assert loop.counters["invalid_commands"] == 1
+
+
+def test_supervisor_sits_before_clamping():
+    def supervisor(t, fb, cmd):
+        cmd.torque[:] = cmd.torque * 100.0
+        return cmd
+
+    loop = RealTimeLoop(None, MitProtocol(**PROTO_OPTIONS), lambda t, fb: None,
+                        LoopConfig(realtime_priority=None, torque_limit=2.0), supervisor=supervisor)
+    assert_allclose(loop.make_safe(0.0, np.array([0.01, -1.0])).torque, [1.0, -2.0])
+
+
+def test_four_joints_at_800_hz_refused():
+    with pytest.raises(BusLoadError, match="one bus per leg"):
+        RealTimeLoop(None, MitProtocol(motor_ids=(1, 2, 3, 4)), lambda t, fb: None, LoopConfig(realtime_priority=None))
+
+
+def test_sched_fifo_falls_back_quietly(monkeypatch):
+    def refuse(*a):
+        raise PermissionError("not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    assert realtime.try_realtime_priority(10).startswith("SCHED_OTHER (SCHED_FIFO not permitted")
+    assert realtime.try_realtime_priority(None) == "SCHED_OTHER (not requested)"
+
+
+def test_bad_loop_config():
+    with pytest.raises(HILError, match="receive_window"):
+        LoopConfig(receive_window=1.0)
+    with pytest.raises(HILError, match="safe_state"):
+        WatchdogConfig(safe_state="coast")
