@@ -30,6 +30,7 @@ from ..component import Component
 from ..errors import FMUError
 from ..ports import Causality
 from ..registry import known_components, resolve_class
+from .slave_names import PERIOD_PARAMETER
 
 __all__ = ["export_component", "complete_model_description", "validate_fmu"]
 
@@ -120,8 +121,16 @@ def complete_model_description(fmu: Path, cls: type[Component], stop_time: float
     for i, sv in enumerate(mvars.findall("ScalarVariable"), start=1):
         name = sv.get("name")
         index[name] = i
-        port = comp.ports[name]
         typ = sv.find("Real")
+        if name == PERIOD_PARAMETER:
+            typ.set("unit", "s")
+            typ.set("min", "1e-09")
+            typ.set("start", _fmt(comp.period_ns / 1e9))
+            sv.set("initial", "exact")
+            if "s" not in units:
+                units.append("s")
+            continue
+        port = comp.ports[name]
         if typ is not None:
             typ.set("unit", port.unit)
             if typ.get("start") is not None:

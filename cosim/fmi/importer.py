@@ -37,6 +37,7 @@ from ..component import Component
 from ..errors import FMUCallError, FMUError, ParameterError
 from ..ports import Causality, Port, PortType
 from ..timebase import seconds_to_ns
+from .slave_names import PERIOD_PARAMETER
 
 __all__ = ["FMUComponent", "safe_extract", "sha256"]
 
@@ -216,10 +217,15 @@ class FMUComponent(Component):
         self.checksum = sha256(self.path)
         self._fmu = None
         self._tmpdir: str | None = None
+        self._failed = False
         super().__init__(name or md.modelName, period_ns)
+        if PERIOD_PARAMETER in self.p:  # one of our exported FMUs: build it for this period
+            self.p[PERIOD_PARAMETER] = self.period_ns / 1e9
 
     # --------------------------------------------------------------- helpers
     def _status(self, function: str, status: int, t_ns: int) -> None:
+        if status > 2:
+            self._failed = True  # after error or fatal, FMI allows no fmiTerminate
         if status > 1:
             label = _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
             raise FMUCallError(f"{self.name} ({self.path.name})", function, label, t_ns / 1e9)
@@ -230,6 +236,8 @@ class FMUComponent(Component):
         try:
             return fn(*args)
         except FMICallException as exc:
+            if exc.status > 2:
+                self._failed = True
             label = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else str(exc.status)
             raise FMUCallError(f"{self.name} ({self.path.name})", exc.function, label, t_ns / 1e9) from exc
         except OSError as exc:
@@ -402,11 +410,11 @@ class FMUComponent(Component):
         fmu = self._fmu
         self._fmu = None
         try:
-            if fmu is not None:
+            if fmu is not None and not self._failed:
                 try:
                     fmu.terminate()
                 except Exception:
-                    pass  # terminate after an error may itself fail; freeing matters more
+                    pass  # freeing the instance matters more
                 try:
                     fmu.freeInstance()
                 except Exception:

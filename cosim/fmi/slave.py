@@ -15,8 +15,9 @@ from pythonfmu.variables import Boolean, Integer, Real
 
 from ..component import Component
 from ..ports import Causality, PortType
+from .slave_names import PERIOD_PARAMETER
 
-__all__ = ["ComponentSlave"]
+__all__ = ["ComponentSlave", "PERIOD_PARAMETER"]
 
 _VAR = {PortType.REAL: Real, PortType.INTEGER: Integer, PortType.BOOLEAN: Boolean}
 
@@ -33,6 +34,21 @@ class ComponentSlave(Fmi2Slave):
         self.description = (cls.__doc__ or cls.__name__).strip().splitlines()[0]
         self.component = comp = cls(name=kwargs.get("instance_name") or cls.__name__)
         self._start_time = 0.0
+        # The period is part of a component's description (a discrete controller
+        # builds its filters from it), but FMI tells an FMU its step only at
+        # doStep; so it is a parameter, set by the importing master before
+        # initialization (cosim.fmi.importer does; other tools set it by name).
+        self.register_variable(
+            Real(
+                PERIOD_PARAMETER,
+                causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.fixed,
+                description="communication period the component is built for [s]; set it to the master's step",
+                getter=lambda: comp.period_ns / 1e9,
+                setter=self._set_period,
+            ),
+            nested=False,
+        )
         for port in comp.ports.values():
             var_cls = _VAR[port.type]
             if port.causality is Causality.PARAMETER:
@@ -64,6 +80,12 @@ class ComponentSlave(Fmi2Slave):
                     getter=self._list_getter(comp.y, i),
                 )
             self.register_variable(var, nested=False)
+
+    def _set_period(self, seconds: float) -> None:
+        ns = round(float(seconds) * 1e9)
+        if ns <= 0:
+            raise ValueError(f"{PERIOD_PARAMETER} = {seconds!r} s must be positive")
+        self.component.period_ns = ns
 
     def _param_getter(self, name):
         p = self.component.p

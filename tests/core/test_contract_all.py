@@ -55,9 +55,10 @@ def test_native_and_exported_fmu_are_bit_identical(name, exported):
     cls = resolve_class(name)
     native = cls(name="c")
     fmu = FMUComponent(fmu_path, name="c")
-    assert [(p.name, p.causality, p.unit) for p in fmu.ports.values()] == [
+    assert [(p.name, p.causality, p.unit) for p in fmu.ports.values() if p.name != "communication_period"] == [
         (p.name, p.causality, p.unit) for p in native.ports.values()
     ]
+    assert fmu.get("communication_period") == native.period_ns / 1e9
     seq = _inputs(native, np.random.default_rng(7))
     a, b = _run(native, seq), _run(fmu, seq)
     # booleans/integers come back as their FMI types; compare as floats, exactly

@@ -22,17 +22,18 @@ def test_exported_fmu_validates(name, exported):
 def test_model_description_is_complete(exported):
     root = ET.fromstring(zipfile.ZipFile(exported("pd_position")).read("modelDescription.xml"))
     units = {u.get("name") for u in root.find("UnitDefinitions")}
-    assert units == {"m", "m/s", "N", "N/m", "N.s/m"}
+    assert units == {"s", "m", "m/s", "N", "N/m", "N.s/m"}
     variables = root.find("ModelVariables").findall("ScalarVariable")
     by_name = {v.get("name"): v for v in variables}
     assert {n: v.find("Real").get("unit") for n, v in by_name.items()} == {
-        "x_ref": "m", "x": "m", "v": "m/s", "F": "N", "kp": "N/m", "kd": "N.s/m", "F_max": "N"
+        "communication_period": "s", "x_ref": "m", "x": "m", "v": "m/s", "F": "N", "kp": "N/m", "kd": "N.s/m", "F_max": "N"
     }
+    assert by_name["communication_period"].find("Real").get("start") == "0.0125"
     assert by_name["kp"].find("Real").get("min") == "0.0"
     outputs = root.find("ModelStructure/Outputs").findall("Unknown")
-    # F (index 4) depends directly on x_ref, x, v (indices 1, 2, 3)
-    assert [(u.get("index"), u.get("dependencies")) for u in outputs] == [("4", "1 2 3")]
-    assert [u.get("index") for u in root.find("ModelStructure/InitialUnknowns")] == ["4"]
+    # F (index 5) depends directly on x_ref, x, v (indices 2, 3, 4); index 1 is communication_period
+    assert [(u.get("index"), u.get("dependencies")) for u in outputs] == [("5", "2 3 4")]
+    assert [u.get("index") for u in root.find("ModelStructure/InitialUnknowns")] == ["5"]
     dexp = root.find("DefaultExperiment")
     assert float(dexp.get("stepSize")) == 0.0125
 
@@ -71,3 +72,22 @@ def test_cosim_info_lists_ports_with_units(exported, capsys):
     assert "FMI 2.0" in out
     line = next(ln for ln in out.splitlines() if ln.startswith("kd "))
     assert line.split()[:4] == ["kd", "parameter", "Real", "N.s/m"]
+
+
+def test_period_override_reaches_the_exported_fmu(exported):
+    """A scenario period other than the class default is built into the FMU (communication_period)."""
+    from cosim.fmi import FMUComponent
+    from fmus.interaction import TDAJoint
+
+    fmu = FMUComponent(exported("tda_joint"), name="t", period_ns=10_000_000)
+    native = TDAJoint(name="t", period_ns=10_000_000)
+    assert fmu.get("communication_period") == 0.01
+    for c in (fmu, native):
+        c.set("prediction_time", 0.5)
+        c.initialize(0)
+        for k in range(60):
+            c.set_input("tau_int_hip", 1.0 if k < 20 else 0.0)
+            c.do_step(k * 10_000_000, 10_000_000)
+    assert fmu.y == native.y
+    fmu.terminate()
+    native.terminate()
