@@ -12,6 +12,8 @@ Figures are declared in a scenario's ``[[report.figures]]``:
 * ``kind = "cycle"``: ``signal`` folded over gait cycles of ``period`` [s],
   mean and one standard deviation (the TD-MACCS paper's Fig. 7).
 
+Any figure may say ``variants = ["a", "b"]`` to show only those variants.
+
 Without any, the first six recorded signals are plotted against time.
 """
 
@@ -27,7 +29,7 @@ from ..errors import ScenarioError
 
 __all__ = ["scenario_figures", "write_html_report"]
 
-FIGURE_KEYS = {"kind", "title", "signals", "reference", "x", "y", "metrics", "normalise_by", "signal", "period", "ylabel", "xlabel", "file", "start_time"}
+FIGURE_KEYS = {"kind", "title", "signals", "reference", "x", "y", "metrics", "normalise_by", "signal", "period", "ylabel", "xlabel", "file", "start_time", "variants"}
 
 
 def _plt():
@@ -75,43 +77,50 @@ def scenario_figures(scn, runs, summary: dict, out_dir: Path) -> list[Path]:
         if unknown:
             raise ScenarioError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(FIGURE_KEYS))}")
         kind = spec.get("kind", "time")
+        chosen = spec.get("variants")
+        if chosen is not None:
+            missing = [v for v in chosen if v not in first and v not in summary]
+            if missing:
+                raise ScenarioError(f"{where}: no variant {missing[0]!r}; variants: {', '.join(first) or 'none'}")
+        runs_shown = {v: d for v, d in first.items() if chosen is None or v in chosen}
+        summary_shown = {v: m for v, m in summary.items() if chosen is None or v in chosen}
         fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)
         title = spec.get("title", f"figure {i + 1}")
         t0 = float(spec.get("start_time", 0.0))
         try:
             if kind == "time":
-                for variant, data in first.items():
+                for variant, data in runs_shown.items():
                     t = data["time"]
                     sel = t >= t0
                     for s in spec.get("signals", []):
-                        ax.plot(t[sel], _series(data, s, where)[sel], lw=1.2, label=f"{variant}: {s}" if len(first) > 1 else s)
+                        ax.plot(t[sel], _series(data, s, where)[sel], lw=1.2, label=f"{variant}: {s}" if len(runs_shown) > 1 else s)
                 for s in spec.get("reference", []):
-                    data = next(iter(first.values()))
+                    data = next(iter(runs_shown.values()))
                     sel = data["time"] >= t0
                     ax.plot(data["time"][sel], _series(data, s, where)[sel], "k--", lw=1.0, label=f"{s} (reference)")
                 ax.set_xlabel(spec.get("xlabel", "time [s]"))
             elif kind == "xy":
-                for variant, data in first.items():
+                for variant, data in runs_shown.items():
                     sel = data["time"] >= t0
                     ax.plot(_series(data, spec["x"], where)[sel], _series(data, spec["y"], where)[sel], lw=1.2, label=variant)
                 ref = spec.get("reference")
                 if ref:
-                    data = next(iter(first.values()))
+                    data = next(iter(runs_shown.values()))
                     sel = data["time"] >= t0
                     ax.plot(_series(data, ref[0], where)[sel], _series(data, ref[1], where)[sel], "k--", lw=1.0, label="reference")
                 ax.set_xlabel(spec.get("xlabel", spec["x"]))
                 ax.set_aspect("equal", adjustable="datalim")
             elif kind == "bars":
                 metrics = spec.get("metrics", [])
-                variants = list(summary)
+                variants = list(summary_shown)
                 base = spec.get("normalise_by")
                 width = 0.8 / max(len(variants), 1)
                 for j, v in enumerate(variants):
                     means, errs = [], []
                     for m in metrics:
-                        if m not in summary[v]:
+                        if m not in summary_shown[v]:
                             raise ScenarioError(f"{where}: metric {m!r} has no value for variant {v!r}")
-                        d = summary[v][m]
+                        d = summary_shown[v][m]
                         scale = summary[base][m]["mean"] if base else 1.0
                         means.append(d["mean"] / scale if scale else np.nan)
                         errs.append(d["se"] / abs(scale) if scale else np.nan)
@@ -121,7 +130,7 @@ def scenario_figures(scn, runs, summary: dict, out_dir: Path) -> list[Path]:
                     ax.axhline(1.0, color="k", lw=0.6)
             elif kind == "cycle":
                 period = float(spec["period"])
-                for variant, data in first.items():
+                for variant, data in runs_shown.items():
                     t, x = data["time"], _series(data, spec["signal"], where)
                     sel = t >= t0
                     t, x = t[sel] - t[sel][0], x[sel]

@@ -15,7 +15,7 @@ pinned by a test in tests/master/test_master_semantics.py. In short:
    fast -> slow). Stimuli are evaluated at the step start.
 5. Inputs are held constant during a step.
 6. A row at t holds held outputs and the inputs of the steps running at t;
-   the last row is at the stop time.
+   the last row is at the stop time, with the inputs a step there would get.
 7. NaN/Inf outputs stop the run naming component, output, time and value;
    rows already recorded are kept.
 """
@@ -262,6 +262,12 @@ class Master:
             t = n_ticks * base
             for n, comp in self.system.components.items():
                 self.held[n][:] = comp.y
+            # inputs in the last row: what a step at the stop time would be given
+            for n, comp in self.system.components.items():
+                for du, di, sl, si in self._incoming[n]:
+                    du[di] = sl[si]
+                for di, fn in self._stims[n]:
+                    comp.u[di] = fn(t * 1e-9)
             if n_ticks % rec_every == 0:
                 self._emit(t)
             info.reached_ns = t

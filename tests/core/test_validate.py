@@ -78,6 +78,11 @@ normalise_by = "soft"
 [[report.figures]]
 kind = "time"
 signals = ["plant.x"]
+
+[[report.figures]]
+kind = "time"
+signals = ["plant.x"]
+variants = ["stiff"]
 """
     path = write(tmp_path, "cmp", text)
     out = tmp_path / "out"
@@ -98,6 +103,7 @@ signals = ["plant.x"]
     html = (out / "report.html").read_text()
     assert "Paired t-tests" in html and "fig1-bars.png" in html
     assert (out / "cmp" / "fig1-bars.png").stat().st_size > 5000
+    assert (out / "cmp" / "fig3-time.png").is_file()
 
 
 def test_failures_are_marked_not_missing(tmp_path, capsys, foreign):
