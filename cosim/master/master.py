@@ -211,6 +211,35 @@ class Master:
         else:
             self.rows.append((t_ns, values))
 
+    def tick(self, k: int) -> int:
+        """Run base tick ``k`` (t = k * base): snapshot, step the due components, record.
+
+        The master's whole step semantics live here; :meth:`run` calls it for
+        every tick, and the real-time HIL loop calls it once per cycle.
+        Returns the number of component steps taken.
+        """
+        t = k * self.base_ns
+        snaps, ops = self._slots[k % len(self._slots)]
+        for h, y in snaps:
+            h[:] = y
+        isfinite = math.isfinite
+        for name, comp, do_step, dt, copies, stims, y in ops:
+            self._current = name
+            for du, di, sl, si in copies:
+                du[di] = sl[si]
+            if stims:
+                ts = t * 1e-9
+                u = comp.u
+                for di, fn in stims:
+                    u[di] = fn(ts)
+            do_step(t, dt)
+            comp.time_ns = t + dt
+            if not isfinite(sum(y)):
+                comp.check_outputs_finite()
+        if k % self._rec_every == 0:
+            self._emit(t)
+        return len(ops)
+
     def run(self, stop_ns: int) -> RunInfo:
         """Initialize (if not done), step to ``stop_ns`` and terminate every component.
 
@@ -224,41 +253,21 @@ class Master:
             self.initialize(stop_ns)
         info = self.info
         base = self.base_ns
-        slots = self._slots
-        n_slots = len(slots)
         rec_every = self._rec_every
         n_ticks = stop_ns // base
         progress = self.progress
         prog_every = max(1, n_ticks // 100)
-        isfinite = math.isfinite
         steps = 0
         wall0 = _time.perf_counter()
         info.status = "running"
         k = 0
-        name = ""
+        self._current = ""
+        tick = self.tick
         try:
             for k in range(n_ticks):
-                t = k * base
-                snaps, ops = slots[k % n_slots]
-                for h, y in snaps:
-                    h[:] = y
-                for name, comp, do_step, dt, copies, stims, y in ops:
-                    for du, di, sl, si in copies:
-                        du[di] = sl[si]
-                    if stims:
-                        ts = t * 1e-9
-                        u = comp.u
-                        for di, fn in stims:
-                            u[di] = fn(ts)
-                    do_step(t, dt)
-                    comp.time_ns = t + dt
-                    if not isfinite(sum(y)):
-                        comp.check_outputs_finite()
-                steps += len(ops)
-                if k % rec_every == 0:
-                    self._emit(t)
+                steps += tick(k)
                 if progress is not None and k % prog_every == 0:
-                    progress(t, stop_ns)
+                    progress(k * base, stop_ns)
             t = n_ticks * base
             for n, comp in self.system.components.items():
                 self.held[n][:] = comp.y
@@ -282,7 +291,7 @@ class Master:
                 except Exception:
                     pass
             info.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
-            info.failed_component = name
+            name = info.failed_component = self._current
             msg = str(exc)
             if isinstance(exc, CosimError):
                 info.error = msg
