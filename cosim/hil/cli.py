@@ -1,0 +1,41 @@
+"""The ``cosim hil`` subcommand."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["add_parser"]
+
+
+def add_parser(sub) -> None:
+    h = sub.add_parser("hil", help="run a scenario's controller in real time over CAN (virtual node or real drives)")
+    h.add_argument("scenario")
+    h.add_argument("--bus", default="virtual", help="virtual (default: a virtual actuator node on 127.0.0.1) or a bus TOML file")
+    h.add_argument("--out", help="results folder (default results/hil-<scenario>)")
+    h.add_argument("--variant", help="a [variants.NAME] of the scenario")
+    h.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value")
+    h.add_argument("--duration", type=float, help="run this long instead of the stop time [s]")
+    h.set_defaults(func=cmd_hil)
+
+
+def cmd_hil(args) -> int:
+    from ..cli import _parse_set
+    from .runner import run_hil
+
+    out = Path(args.out) if args.out else Path("results") / f"hil-{Path(args.scenario).stem}"
+    m = run_hil(args.scenario, out, bus=args.bus, overrides=_parse_set(args.set), variant=args.variant, duration=args.duration)
+    loop = m.get("loop") or {}
+    print(f"scenario   {m['scenario']} over CAN ({m['bus']})")
+    print(f"status     {m['status']}  reached {m['reached_time_s']:.6g} of {m['stop_time_s']:.6g} s")
+    if loop:
+        print(f"loop       {loop['cycles']} cycles at {loop['rate_hz']:g} Hz under {loop['scheduler']}; "
+              f"deadline misses {loop['deadline_miss_pct']:.2f} %; round trip median {loop['round_trip_median_us']:.0f} us, "
+              f"p99 {loop['round_trip_p99_us']:.0f} us; compute p99 {loop['compute_p99_us']:.0f} us")
+    for v in m.get("verdicts", []):
+        print(f"  [{'PASS' if v['passed'] else 'FAIL'}] {v['criterion']}  ({v.get('error') or v.get('detail', '')})")
+    print(f"results    {out / 'results.csv'}\ntrace      {out / 'trace.asc'}\nmanifest   {out / 'manifest.json'}")
+    if m["status"] != "completed":
+        print(f"cosim: error: {m['error']}", file=sys.stderr)
+        return 2
+    return 0 if all(v["passed"] for v in m.get("verdicts", [])) else 1

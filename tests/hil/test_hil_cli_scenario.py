@@ -1,0 +1,61 @@
+"""cosim hil: the same scenario in co-simulation and in real time over CAN against the virtual node."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.errors import HILError
+from cosim.hil.runner import run_hil
+from cosim.hil.trace import read_trace
+from cosim.scenario import run_scenario
+from cosim.scenario.recorder import read_csv
+
+ROOT = Path(__file__).resolve().parents[2]
+SCN = ROOT / "scenarios" / "hil-llrr2-pd.toml"
+# a shared, loaded machine stalls processes now and then: a generous watchdog
+# here (the scenario's own is 50 ms), and a short run
+RELAXED = {"hil.feedback_timeout": 0.25, "scenario.stop_time": 2.0}
+
+
+def test_hil_matches_cosimulation(tmp_path):
+    cos = run_scenario(SCN, tmp_path / "cos", overrides={"scenario.stop_time": 2.0})
+    m = run_hil(SCN, tmp_path / "hil", overrides=RELAXED)
+    assert m["status"] == "completed", m["error"]
+    loop = m["loop"]
+    assert loop["cycles"] == 1600 and loop["watchdog_trips"] == 0
+    assert loop["replies_on_time"] > 0.5 * loop["frames_sent"]
+    a, b = read_csv(tmp_path / "hil" / "results.csv"), cos.data
+    t = b["time"][b["time"] <= a["time"][-1]]
+    for k in ("robot.q_hip", "robot.q_knee"):
+        diff = np.interp(t, a["time"], a[k]) - b[k][: len(t)]
+        # one period of loop delay, MIT quantisation (16-bit position, 12-bit velocity)
+        # and jittered feedback ages: stated tolerance 3 deg RMS, 10 deg peak
+        assert np.degrees(np.sqrt(np.mean(diff**2))) < 3.0, k
+        assert np.degrees(np.max(np.abs(diff))) < 10.0, k
+    frames = read_trace(tmp_path / "hil" / "trace.asc")
+    assert len(frames) > 2 * 1600
+    assert {f.arbitration_id for f in frames} >= {1, 2}
+    manifest = json.loads((tmp_path / "hil" / "manifest.json").read_text())
+    assert manifest["mode"] == "hil" and "deadline_miss_pct" in manifest["loop"]
+
+
+def test_signal_without_a_frame_is_refused(tmp_path):
+    text = SCN.read_text().replace('"robot.q_hip -> pd.q_hip"', '"robot.q_hip -> pd.q_hip", "robot.qdd_hip -> vif.qdd_hip"')
+    text += '\n[components.vif]\ntype = "virtual_interaction_force"\n'
+    text = text.replace('[inputs]\n', '[inputs]\n' + "".join(
+        f'"vif.{p}" = 0.0\n' for p in ("F_ext_x", "F_ext_y", "q_hip", "q_knee", "qd_hip", "qd_knee", "qdd_knee")))
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(HILError, match=r"robot.qdd_hip -> vif.qdd_hip crosses the CAN bus but no actuator frame carries robot.qdd_hip"):
+        run_hil(p, tmp_path / "o")
+
+
+def test_scenario_without_hil_table(tmp_path, capsys):
+    rc = main(["hil", str(ROOT / "scenarios" / "msd-pd.toml"), "--out", str(tmp_path)])
+    assert rc == 2
+    assert "has no [hil] table" in capsys.readouterr().err
