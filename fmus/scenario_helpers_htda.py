@@ -1,0 +1,84 @@
+"""Small helper components for the HTDA-paper scenarios (scenarios/yang2024-*.toml).
+
+Only what the expression language of the scenario files cannot compute
+itself: the joint torque of the force-field force, ``J(q)^T F_n``, needs
+the ankle Jacobian (sin/cos of the joint angles), which the criteria
+expressions do not have.
+"""
+
+from __future__ import annotations
+
+import math
+
+from cosim.component import Component
+from cosim.errors import ParameterError
+from cosim.ports import inp, out, par
+
+__all__ = ["ConstraintTorque"]
+
+
+class ConstraintTorque(Component):
+    """Joint torque of the force-field (constraint) force, for the CFP metric.
+
+    ``tau_n = J(q)^T F_n`` (Yang 2024, eq. 23 with ``J^T`` for the printed
+    ``J^-T``, ERRATA), with J the ankle Jacobian of the two-link robot
+    (docs/conventions.md: ankle x = L1 sin q_hip + L2 sin(q_hip - q_knee),
+    y = -L1 cos q_hip - L2 cos(q_hip - q_knee)).
+
+    Ports
+    -----
+    q_hip, q_knee : input [rad]
+        Measured joint angles.
+    F_n_x, F_n_y : input [N]
+        Force-field force at the ankle in H (the hybrid controller's eq. 15).
+    tau_n_hip, tau_n_knee : output [N.m]
+        ``J^T F_n``.
+    tau_n : output [N.m]
+        Its Euclidean norm ``||J^T F_n||`` (the integrand of CFP's numerator).
+    thigh_length : parameter [m]
+        Hip to knee L1.
+    shank_length : parameter [m]
+        Knee to ankle L2.
+    """
+
+    PORTS = (
+        inp("q_hip", "rad", 0.0, "measured hip angle"),
+        inp("q_knee", "rad", 0.0, "measured knee angle"),
+        inp("F_n_x", "N", 0.0, "force-field force at the ankle, x in H"),
+        inp("F_n_y", "N", 0.0, "force-field force at the ankle, y in H"),
+        out("tau_n_hip", "N.m", 0.0, "hip component of J^T F_n"),
+        out("tau_n_knee", "N.m", 0.0, "knee component of J^T F_n"),
+        out("tau_n", "N.m", 0.0, "norm of J^T F_n"),
+        par("thigh_length", "m", 0.39, "robot thigh length L1", min=1e-3),
+        par("shank_length", "m", 0.464, "robot shank length L2", min=1e-3),
+    )
+    PERIOD_NS = 1_250_000
+    _INPUTS = ("q_hip", "q_knee", "F_n_x", "F_n_y")
+    FEEDTHROUGH = {"tau_n_hip": _INPUTS, "tau_n_knee": _INPUTS, "tau_n": _INPUTS}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        self._l1, self._l2 = float(self.p["thigh_length"]), float(self.p["shank_length"])
+        if not (self._l1 > 0.0 and self._l2 > 0.0):
+            raise ParameterError(f"constraint torque: link lengths must be positive, got {self._l1!r}, {self._l2!r} m")
+        self._compute()
+
+    def _compute(self) -> None:
+        u, y = self.u, self.y
+        q1, q2, fx, fy = u[0], u[1], u[2], u[3]
+        t2 = q1 - q2
+        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(t2), math.sin(t2)
+        l1, l2 = self._l1, self._l2
+        # J = [[L1 c1 + L2 c2, -L2 c2], [L1 s1 + L2 s2, -L2 s2]]; tau = J^T F (Yang 2024, eq. 23, ERRATA)
+        th = (l1 * c1 + l2 * c2) * fx + (l1 * s1 + l2 * s2) * fy
+        tk = -l2 * c2 * fx - l2 * s2 * fy
+        y[0], y[1], y[2] = th, tk, math.hypot(th, tk)
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self._compute()
+
+    def _get_state(self):
+        return None
+
+    def _set_state(self, state) -> None:
+        return None

@@ -1,0 +1,110 @@
+"""Reduced runs of scenarios/yang2024-obstacle.toml and scenarios/baseline-stiff.toml.
+
+Stop time 4.0 s instead of 6.0 s: the first box (crossed in the swing of stride 1,
+3.02-3.77 s) is in, the second is not. The HTDA paper's metrics are then taken over
+2.5-4.0 s (the scenario's windows clip to the run).
+"""
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from cosim.scenario.config import load_scenario
+from cosim.scenario.criteria import compute_metrics
+from cosim.scenario.runner import run_scenario
+from fmus.scenario_helpers_htda import ConstraintTorque
+
+ROOT = Path(__file__).resolve().parents[2] / "scenarios"
+OBSTACLE = ROOT / "yang2024-obstacle.toml"
+BASELINE = ROOT / "baseline-stiff.toml"
+STOP = 4.0
+
+
+def _run(path: Path, variant: str | None) -> tuple[dict, dict]:
+    scn = load_scenario(path, overrides={"scenario.stop_time": STOP}, variant=variant)
+    res = run_scenario(scn)
+    assert res.ok, res.info.error
+    return res.data, compute_metrics(scn.metrics, res.data, scn.label)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {v: _run(OBSTACLE, v) for v in ("am", "tda", "htda")}
+    out["baseline"] = _run(BASELINE, None)
+    return out
+
+
+def test_scen_htda_variants_swap_the_interaction_type():
+    raw = tomllib.loads(OBSTACLE.read_text())
+    assert set(raw["variants"]) == {"am", "tda", "htda"}
+    for name, var in raw["variants"].items():
+        assert var["components.interaction.type"] == name
+        # besides the type line, a variant only sets its own layer's gains
+        others = set(var) - {"components.interaction.type"}
+        assert all(k.startswith("components.interaction.parameters.") for k in others), others
+    assert raw["components"]["interaction"]["rate_hz"] == 80
+    assert "parameters" not in raw["components"]["interaction"]
+
+
+def test_scen_htda_every_run_completes_without_nan(runs):
+    for name, (data, _) in runs.items():
+        assert_allclose(data["time"][-1], STOP, atol=1e-9, err_msg=name)
+        bad = [k for k, v in data.items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
+        assert bad == [], f"{name}: non-finite samples in {bad}"
+
+
+def test_scen_htda_foot_clears_the_box_with_htda(runs):
+    data, m = runs["htda"]
+    assert_allclose(m["obstacle_force"], 0.0, atol=1.0)  # no contact with the box
+    # the foot actually went over it: lifted well above the normal swing
+    assert m["peak_lift"] > 0.10, m["peak_lift"]
+    assert m["peak_deformation_y"] > 0.08, m["peak_deformation_y"]
+    # safety: below the soft-stop force and the torque limits; the supervisor never clamped
+    # the torque (bit 1) nor force-stopped (bit 8) (its joint-range zone, bit 2, may act)
+    assert m["peak_interaction_force"] < 150.0
+    assert m["peak_tau_hip"] <= 60.0 and m["peak_tau_knee"] <= 40.0
+    assert_allclose(np.bitwise_and(data["safety.reasons"].astype(int), 1 | 8).max(), 0, atol=0)
+
+
+def test_scen_htda_baseline_stiff_hits_the_box(runs):
+    _, m = runs["baseline"]
+    assert m["obstacle_force"] > 100.0, m["obstacle_force"]  # the criterion (< 1 N) fails
+    assert m["peak_lift"] < 0.02, m["peak_lift"]  # position control kept the foot on the reference
+
+
+def test_scen_htda_metric_ordering_as_fig9(runs):
+    e = {v: runs[v][1] for v in ("am", "tda", "htda")}
+    # EPUD and CFP: HTDA < TDA < AM (Fig. 9a ordering)
+    assert e["htda"]["EPUD"] < 0.97 * e["tda"]["EPUD"] < 0.97 * e["am"]["EPUD"]
+    assert e["htda"]["CFP"] < 0.9 * e["tda"]["CFP"] < 0.9 * e["am"]["CFP"]
+    # DSJ: AM's path is far rougher than both deformation algorithms'
+    assert e["htda"]["DSJ"] < 0.01 * e["am"]["DSJ"]
+    assert e["tda"]["DSJ"] < 0.01 * e["am"]["DSJ"]
+
+
+def test_scen_htda_reduced_numbers_regression(runs):
+    got = [[runs[v][1][k] for k in ("EPUD", "SAT", "CFP")] for v in ("am", "tda", "htda")]
+    assert_allclose(got, [[29.98, 19.67, 0.6824], [23.81, 17.76, 0.5167], [21.96, 21.90, 0.3794]], rtol=0.02)
+
+
+def test_scen_htda_constraint_torque_is_jacobian_transpose():
+    c = ConstraintTorque(name="cfp")
+    c.initialize(0)
+    q1, q2, fx, fy = 0.4, 0.7, 12.0, -30.0
+    for n, v in zip(("q_hip", "q_knee", "F_n_x", "F_n_y"), (q1, q2, fx, fy)):
+        c.set(n, v)
+    c.do_step(0, c.period_ns)
+
+    def ankle(a, b):
+        return np.array([0.39 * math.sin(a) + 0.464 * math.sin(a - b), -0.39 * math.cos(a) - 0.464 * math.cos(a - b)])
+
+    h = 1e-6
+    jac = np.column_stack([(ankle(q1 + h, q2) - ankle(q1 - h, q2)) / (2 * h), (ankle(q1, q2 + h) - ankle(q1, q2 - h)) / (2 * h)])
+    want = jac.T @ np.array([fx, fy])
+    got = np.array([c.get("tau_n_hip"), c.get("tau_n_knee")])
+    assert_allclose(got, want, rtol=1e-7)
+    assert_allclose(c.get("tau_n"), np.linalg.norm(want), rtol=1e-7)
