@@ -8,7 +8,7 @@ Figures are declared in a scenario's ``[[report.figures]]``:
   ``reference = [x_ref, y_ref]`` dashed;
 * ``kind = "bars"``: ``metrics`` per variant, normalised by the variant
   ``normalise_by`` when given, with standard-error bars (the HTDA paper's
-  Fig. 9);
+  Fig. 9); ``log = true`` for a logarithmic axis;
 * ``kind = "cycle"``: ``signal`` folded over gait cycles of ``period`` [s],
   mean and one standard deviation (the TD-MACCS paper's Fig. 7).
 
@@ -29,7 +29,7 @@ from ..errors import ScenarioError
 
 __all__ = ["scenario_figures", "write_html_report"]
 
-FIGURE_KEYS = {"kind", "title", "signals", "reference", "x", "y", "metrics", "normalise_by", "signal", "period", "ylabel", "xlabel", "file", "start_time", "variants"}
+FIGURE_KEYS = {"kind", "title", "signals", "reference", "x", "y", "metrics", "normalise_by", "signal", "period", "ylabel", "xlabel", "file", "start_time", "variants", "log"}
 
 
 def _plt():
@@ -128,6 +128,8 @@ def scenario_figures(scn, runs, summary: dict, out_dir: Path) -> list[Path]:
                 ax.set_xticks(np.arange(len(metrics)) + width * (len(variants) - 1) / 2, metrics)
                 if base:
                     ax.axhline(1.0, color="k", lw=0.6)
+                if spec.get("log"):
+                    ax.set_yscale("log")
             elif kind == "cycle":
                 period = float(spec["period"])
                 for variant, data in runs_shown.items():

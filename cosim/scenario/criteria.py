@@ -14,6 +14,11 @@ A scenario defines named metrics and criteria::
     name = "HTDA lowers the constraint force against TDA"
     expect = "cfp['htda'] < cfp['tda']"          # across variants
 
+    [[criteria]]                                    # a check the scenario must fail
+    name = "foot clears the obstacle"
+    expect = "obstacle_force < 1"
+    expect_failure = true
+
     [[criteria]]
     name = "EPUD reduction (hip), TDA vs AM"
     value = "100 * (1 - epud_hip['tda'] / epud_hip['am'])"
@@ -169,6 +174,7 @@ class Criterion:
     variants: tuple[str, ...] | None = None
     description: str = ""
     source: str = "paper"
+    expect_failure: bool = False
 
     @property
     def across(self) -> bool:
@@ -191,7 +197,7 @@ class Verdict:
         return {k: (v if not isinstance(v, np.generic) else v.item()) for k, v in self.__dict__.items()}
 
 
-CRITERION_KEYS = {"name", "expect", "value", "paper", "reference", "tolerance", "unit", "variants", "description"}
+CRITERION_KEYS = {"name", "expect", "value", "paper", "reference", "tolerance", "unit", "variants", "description", "expect_failure"}
 
 
 def parse_metrics(table: dict, src: str) -> dict[str, MetricDef]:
@@ -248,7 +254,11 @@ def parse_criteria(items: list, src: str, metric_names: set[str], variant_names:
             if bad:
                 raise ScenarioError(f"{where}: unknown variant {bad[0]!r}; variants: {', '.join(sorted(variant_names)) or 'none'}")
         source = "paper" if "paper" in c else "reference"
-        out.append(Criterion(name, expect, value, paper, tol, c.get("unit", ""), tuple(vs) if vs else None, c.get("description", ""), source))
+        xfail = c.get("expect_failure", False)
+        if not isinstance(xfail, bool):
+            raise ScenarioError(f"{where}: expect_failure = {xfail!r} must be true or false")
+        out.append(Criterion(name, expect, value, paper, tol, c.get("unit", ""), tuple(vs) if vs else None,
+                             c.get("description", ""), source, xfail))
     return out
 
 
@@ -303,13 +313,19 @@ def compute_metrics(defs: dict[str, MetricDef], data: dict[str, np.ndarray], src
 
 
 def _judge(c: Criterion, v: Any, variant: str | None) -> Verdict:
+    """A verdict; for an ``expect_failure`` criterion, passing means the check failed as it should."""
     if c.expect is not None:
         ok = bool(np.all(v))
-        return Verdict(c.name, ok, variant, value=bool(ok), detail=c.expect.text)
-    value = float(v)
-    ok = math.isfinite(value) and abs(value - c.paper) <= c.tolerance
-    detail = f"{value:.4g} vs {c.source} {c.paper:g} +- {c.tolerance:g}{(' ' + c.unit) if c.unit else ''}"
-    return Verdict(c.name, ok, variant, value=value, detail=detail, paper=c.paper, tolerance=c.tolerance)
+        verdict = Verdict(c.name, ok, variant, value=bool(ok), detail=c.expect.text)
+    else:
+        value = float(v)
+        ok = math.isfinite(value) and abs(value - c.paper) <= c.tolerance
+        detail = f"{value:.4g} vs {c.source} {c.paper:g} +- {c.tolerance:g}{(' ' + c.unit) if c.unit else ''}"
+        verdict = Verdict(c.name, ok, variant, value=value, detail=detail, paper=c.paper, tolerance=c.tolerance)
+    if c.expect_failure:
+        verdict.passed = not ok
+        verdict.detail = f"expected to fail, and {'it did' if not ok else 'it did NOT'}: {verdict.detail}"
+    return verdict
 
 
 def evaluate_run(criteria: list[Criterion], data: dict, metrics: dict, variant: str | None, src: str) -> list[Verdict]:

@@ -191,6 +191,8 @@ def run_scenario(
                 )
             raise
     scn = scenario
+    if variant is None:
+        variant = scn.variant
     csv_path = out / "results.csv" if out else None
     manifest_path = out / "manifest.json" if out else None
     sink = CSVSink(csv_path) if out else MemorySink()

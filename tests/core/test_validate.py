@@ -165,3 +165,29 @@ def test_malformed_criteria_are_rejected_at_load(tmp_path, criterion, message):
         load_scenario(path)
     assert message in str(exc.value)
     assert str(path) in str(exc.value)
+
+
+def test_expected_failure_and_loaded_variant(tmp_path):
+    from cosim.scenario import run_scenario
+
+    text = BASE.format(name="xf") + """
+[variants.soft]
+"components.pd.parameters.kp" = 100.0
+
+[[criteria]]
+name = "overshoots a lot (it should not)"
+expect = "settled > 1.0"
+expect_failure = true
+
+[[criteria]]
+name = "soft settles low"
+variants = ["soft"]
+expect = "settled < 0.07"
+"""
+    path = write(tmp_path, "xf", text)
+    res = run_scenario(load_scenario(path, variant="soft"))
+    got = {v.criterion: (v.passed, v.detail.split(":")[0]) for v in res.verdicts}
+    assert got == {
+        "overshoots a lot (it should not)": (True, "expected to fail, and it did"),
+        "soft settles low": (True, "settled < 0.07"),
+    }
