@@ -120,6 +120,7 @@ class Scenario:
     report: dict
     sweep: dict
     raw: dict = field(repr=False)
+    variant: str | None = None
 
     @property
     def label(self) -> str:
@@ -330,6 +331,7 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         report=report,
         sweep=sweep,
         raw=raw,
+        variant=variant,
     )
 
 
