@@ -17,8 +17,12 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 venv: $(STAMP)
 
+# The HTDA paper's obstacle experiment, AM vs TDA vs HTDA: verdicts, figures
+# and an HTML report. A criterion that fails is a result, not a broken job
+# (exit 1 is accepted); an error (exit 2) stops make.
 run: $(STAMP)
-	$(BIN)/cosim run scenarios/msd-pd.toml --out results/msd-pd
+	$(BIN)/cosim validate scenarios/yang2024-obstacle.toml --out results/obstacle || [ $$? -eq 1 ]
+	@echo "report: results/obstacle/report.html"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
