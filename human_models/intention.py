@@ -350,11 +350,15 @@ class Intention:
         """Intended (q_hip, q_knee [rad], qd_hip, qd_knee [rad/s], qdd_hip, qdd_knee [rad/s2]) at ``t`` [s]."""
         p = self.p
         g = self._gait_weight(t)
-        if g == 0.0 and self._gait_weight(t - _FD_STEP) == 0.0 and self._gait_weight(t + _FD_STEP) == 0.0:
+        # with transition_time = 0 walking starts and stops as a switch: the
+        # derivatives are one-sided (the gait's, or zero), never a difference
+        # across the switch
+        hard = p.transition_time == 0.0
+        if g == 0.0 and (hard or (self._gait_weight(t - _FD_STEP) == 0.0 and self._gait_weight(t + _FD_STEP) == 0.0)):
             return p.stand_hip, p.stand_knee, 0.0, 0.0, 0.0, 0.0
-        if g == 1.0 and self._unmodified_at(t) and self._gait_weight(t - _FD_STEP) == 1.0 and (
+        if g == 1.0 and self._unmodified_at(t) and (hard or (self._gait_weight(t - _FD_STEP) == 1.0 and (
             self._gait_weight(t + _FD_STEP) == 1.0
-        ):
+        ))):
             cycles = (t - p.walk_start) * self._inv_t + p.phase_offset
             s = cycles - math.floor(cycles)
             qh, qk, dh, dk, ddh, ddk = reference_gait(s)

@@ -161,3 +161,15 @@ def test_obstacle_kind_in_stance_is_the_analytic_reference():
     high = Intention(IntentionParameters(L1, L2, stride_period=period, transition_time=0.0, kind=OBSTACLE))
     for t in (4.1, 4.6, 5.0):  # phases 0.05, 0.3, 0.5: stance
         assert high.evaluate(t) == base.evaluate(t)
+
+
+def test_hard_walk_start_has_the_gait_velocity_not_a_spike():
+    """transition_time = 0: at walk_start the velocity is the gait's own (one-sided), not a jump over the switch."""
+    from human_models.gait import reference_gait
+    from human_models.intention import Intention, IntentionParameters
+
+    p = IntentionParameters(transition_time=0.0, walk_start=0.0)
+    it = Intention(p)
+    qh, qk, dh, dk, _, _ = it.evaluate(0.0)
+    _, _, gh, gk, _, _ = reference_gait(0.0)
+    np.testing.assert_allclose([dh, dk], [gh / p.stride_period, gk / p.stride_period], rtol=1e-12)

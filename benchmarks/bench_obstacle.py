@@ -1,0 +1,95 @@
+"""Performance report: the full obstacle scenario and sweep throughput.
+
+Measures, each against its baseline in the same run:
+
+* the HTDA variant of scenarios/yang2024-obstacle.toml (plant with human,
+  human model, hybrid controller at 800 Hz, HTDA at 80 Hz, supervisor):
+  real-time factor on the native path and with every component as its
+  exported FMU (targets: >= 20x and >= 10x on one core), with the cost of
+  each component's step;
+* sweep throughput (runs per minute) with 1 and 2 local workers and with a
+  local Dask cluster of 1 and 2 workers (target: 2 workers >= 1.8 x 1).
+
+Run: ``.venv/bin/python benchmarks/bench_obstacle.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "yang2024-obstacle.toml"
+SWEEP_SCENARIO = ROOT / "scenarios" / "msd-pd.toml"
+
+
+def run_rtf(fmu: bool, stop: float) -> tuple[float, dict[str, float], int]:
+    from cosim.master import Master
+    from cosim.scenario import load_scenario
+    from cosim.scenario.runner import build_system
+
+    scn = load_scenario(SCENARIO, {"scenario.stop_time": stop}, variant="htda")
+    system, _ = build_system(scn, fmu=fmu)
+    cost: dict[str, float] = {}
+    for name, c in system.components.items():
+        f = c._do_step
+
+        def timed(t, dt, f=f, name=name):
+            t0 = time.perf_counter()
+            f(t, dt)
+            cost[name] = cost.get(name, 0.0) + time.perf_counter() - t0
+
+        c._do_step = timed
+    m = Master(system, record=list(scn.record.signals), record_interval_ns=scn.record.interval_ns)
+    m.initialize(scn.stop_ns)
+    t0 = time.perf_counter()
+    m.run(scn.stop_ns)
+    wall = time.perf_counter() - t0
+    return stop / wall, cost, scn.stop_ns // 1_250_000
+
+
+def sweep_throughput(executor: str, workers: int, runs: int) -> float:
+    from cosim.sweep import plan_grid, run_sweep
+
+    plan = plan_grid({"components.pd.parameters.kp": [100.0 + 10 * i for i in range(runs)]})
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = run_sweep(SWEEP_SCENARIO, plan, Path(tmp), executor=executor, workers=workers)
+        wall = time.perf_counter() - t0
+    assert res.complete
+    return runs / wall * 60.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="shorter runs")
+    args = ap.parse_args()
+    stop = 3.0 if args.quick else 6.0
+    print(f"obstacle scenario, HTDA variant, {stop:g} s simulated\n")
+    print(f"{'path':10s} {'real-time factor':>17s} {'target':>8s}")
+    rows = {}
+    for fmu in (False, True):
+        rtf, cost, ticks = run_rtf(fmu, stop)
+        rows[fmu] = (rtf, cost, ticks)
+        print(f"{'FMU' if fmu else 'native':10s} {rtf:16.1f}x {'>= 10x' if fmu else '>= 20x':>8s}")
+    print(f"\nper-component step cost [us per 800 Hz tick]   native    FMU   FMU/native")
+    nat, fm = rows[False][1], rows[True][1]
+    ticks = rows[False][2]
+    for name in sorted(nat, key=lambda n: -nat[n]):
+        a, b = nat[name] / ticks * 1e6, fm.get(name, float("nan")) / ticks * 1e6
+        print(f"  {name:44s} {a:7.1f} {b:7.1f} {b / a:8.2f}")
+    runs = 8 if args.quick else 16
+    print(f"\nsweep throughput, {runs} runs of {SWEEP_SCENARIO.name} [runs/min]")
+    print(f"{'executor':10s} {'1 worker':>9s} {'2 workers':>10s} {'ratio':>7s} {'target':>8s}")
+    for ex in ("local", "dask"):
+        one = sweep_throughput(ex, 1, runs)
+        two = sweep_throughput(ex, 2, runs)
+        print(f"{ex:10s} {one:9.1f} {two:10.1f} {two / one:7.2f} {'>= 1.8':>8s}")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    main()
