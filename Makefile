@@ -24,7 +24,11 @@ run: $(STAMP)
 	$(BIN)/cosim validate scenarios/yang2024-obstacle.toml --out results/obstacle || [ $$? -eq 1 ]
 	@echo "report: results/obstacle/report.html"
 
+# ecospy (the C++ master the SSP and benchmark comparisons use) needs Debian's
+# libtbb12: installed when apt is usable (root), else those comparisons skip.
 test: $(STAMP)
+	@dpkg -s libtbb12 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libtbb12) >/dev/null 2>&1 || echo "libtbb12 not installed: the ecospy comparisons will be skipped"
+	@$(BIN)/python -c "import ecospy" 2>/dev/null || $(BIN)/python -m pip install --quiet "ecospy>=0.7,<0.8" || echo "ecospy not installed: its comparisons will be skipped"
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)

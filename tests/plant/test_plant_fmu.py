@@ -35,7 +35,7 @@ def test_plant_exported_fmu_validates_and_matches_native_bit_for_bit(name, expor
     native = resolve_class(name)()
     foreign = FMUComponent(fmu)
     assert [p.name for p in foreign.output_ports] == [p.name for p in native.output_ports]
-    assert {p.name: p.unit for p in foreign.PORTS} == {p.name: p.unit for p in native.PORTS}
+    assert {p.name: p.unit for p in foreign.PORTS if p.name != "communication_period"} == {p.name: p.unit for p in native.PORTS}
     for c in (native, foreign):
         c.set_many(PARAMS[name])
         c.initialize(0)

@@ -37,7 +37,10 @@ from cosim.master import Master
 from cosim.scenario.config import load_scenario
 from cosim.ssp import export_ssp, read_ssp
 
-pytest.importorskip("ecospy")
+try:  # ecospy needs Debian's libtbb12; without it (or without ecospy) the comparison is skipped
+    import ecospy  # noqa: F401
+except Exception as exc:  # ImportError, or OSError from its shared library
+    pytest.skip(f"ecospy not usable: {exc}", allow_module_level=True)
 
 MSD_PD = Path(__file__).resolve().parents[2] / "scenarios" / "msd-pd.toml"
 STEP = 0.00125  # [s], the plant's period
