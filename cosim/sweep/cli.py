@@ -16,6 +16,7 @@ def add_parser(sub) -> None:
     s.add_argument("--workers", type=int, help="processes (default: as many as cores)")
     s.add_argument("--out", help="sweep folder (default results/sweep-<scenario>)")
     s.add_argument("--fmu", action="store_true", help="run every built-in component as its exported FMU")
+    s.add_argument("--variant", help="sweep one [variants.NAME] of the scenario")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_sweep)
 
@@ -25,7 +26,7 @@ def cmd_sweep(args) -> int:
     from .plan import parse_set_options, plan_from_scenario, plan_grid
     from .runner import run_sweep
 
-    scn = load_scenario(args.scenario)
+    scn = load_scenario(args.scenario, variant=args.variant)
     plan = plan_grid(parse_set_options(args.set)) if args.set else plan_from_scenario(scn.sweep, scn.label)
     out = Path(args.out) if args.out else Path("results") / f"sweep-{Path(args.scenario).stem}"
 
@@ -38,7 +39,8 @@ def cmd_sweep(args) -> int:
             sys.stderr.write("\n")
         sys.stderr.flush()
 
-    res = run_sweep(args.scenario, plan, out, executor=args.executor, workers=args.workers, fmu=args.fmu, progress=progress)
+    res = run_sweep(args.scenario, plan, out, executor=args.executor, workers=args.workers, fmu=args.fmu, progress=progress,
+                    variant=args.variant)
     n_ok = sum(r["status"] == "completed" for r in res.rows)
     print(f"sweep      {len(res.rows)} runs: {n_ok} completed, {len(res.rows) - n_ok - len(res.lost)} failed, "
           f"{len(res.lost)} not run; {res.skipped} already done and skipped")

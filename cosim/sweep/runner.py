@@ -39,7 +39,8 @@ def run_one(job: dict) -> dict:
     t0 = _time.perf_counter()
     row: dict[str, Any] = {"run": job["index"], "overrides": job["overrides"]}
     try:
-        res = run_scenario(job["scenario"], out, fmu=job.get("fmu", False), overrides=job["overrides"], raise_on_error=False)
+        res = run_scenario(job["scenario"], out, fmu=job.get("fmu", False), overrides=job["overrides"],
+                           variant=job.get("variant"), raise_on_error=False)
         row.update(
             status=res.info.status,
             passed=all(v.passed for v in res.verdicts) and res.ok,
@@ -154,6 +155,7 @@ def run_sweep(
     workers: int | None = None,
     fmu: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    variant: str | None = None,
 ) -> SweepResult:
     """Run every planned run not already finished; write results.csv; return the rows."""
     out = Path(out_dir)
@@ -168,7 +170,8 @@ def run_sweep(
         if done is not None:
             rows[i] = done
         else:
-            jobs.append({"index": i, "scenario": scenario, "overrides": overrides, "out_dir": str(run_dir), "fmu": fmu})
+            jobs.append({"index": i, "scenario": scenario, "overrides": overrides, "out_dir": str(run_dir), "fmu": fmu,
+                         "variant": variant})
     skipped = len(rows)
     lost: list[int] = []
     t0 = _time.perf_counter()
