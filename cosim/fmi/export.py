@@ -144,6 +144,17 @@ def complete_model_description(fmu: Path, cls: type[Component], stop_time: float
                 typ.set("max", _fmt(port.max))
         if port.causality is Causality.PARAMETER:
             sv.set("initial", "exact")
+        elif port.causality is Causality.OUTPUT:
+            # the port's start value, as the native component has before it is
+            # initialized: a component initialized earlier in the order reads it
+            sv.set("initial", "approx")
+            elem = next(iter(sv))
+            if port.type.value == "Boolean":
+                elem.set("start", "true" if port.start else "false")
+            elif port.type.value == "Integer":
+                elem.set("start", str(int(port.start)))
+            else:
+                elem.set("start", _fmt(port.start))
     # UnitDefinitions must precede ModelVariables (schema order)
     for old in root.findall("UnitDefinitions"):
         root.remove(old)

@@ -63,3 +63,11 @@ def test_native_and_exported_fmu_are_bit_identical(name, exported):
     a, b = _run(native, seq), _run(fmu, seq)
     # booleans/integers come back as their FMI types; compare as floats, exactly
     assert np.array_equal(np.array(a, dtype=float), np.array(b, dtype=float), equal_nan=True)
+
+
+@pytest.mark.parametrize("name", ["min", "dmp_gait", "hybrid"])
+def test_outputs_have_the_native_start_values_before_initialization(name, exported):
+    """A component initialized before its source reads the source's start values: the same in both runtimes."""
+    native = resolve_class(name)(name="c")
+    fmu = FMUComponent(exported(name), name="c")
+    assert [float(v) for v in fmu.y] == [float(v) for v in native.y]
