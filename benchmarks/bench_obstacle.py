@@ -7,7 +7,7 @@ Measures, each against its baseline in the same run:
   real-time factor on the native path and with every component as its
   exported FMU (targets: >= 20x and >= 10x on one core), with the cost of
   each component's step;
-* sweep throughput (runs per minute, 1.5 s runs of the same scenario) with 1
+* sweep throughput (runs per minute, 4 s runs of the same scenario) with 1
   and 2 local workers and with a local Dask cluster of 1 and 2 workers
   (target: 2 workers >= 1.8 x 1); measure it on an otherwise idle machine.
 
@@ -55,9 +55,9 @@ def run_rtf(fmu: bool, stop: float) -> tuple[float, dict[str, float], int]:
 def sweep_throughput(executor: str, workers: int, runs: int) -> float:
     from cosim.sweep import run_sweep
 
-    # the obstacle scenario's HTDA variant, 1.5 s per run, differing in the walking speed
+    # the obstacle scenario's HTDA variant, 4 s per run, differing in the walking speed
     plan = [
-        {"scenario.stop_time": 1.5, "components.plant.parameters.walking_speed": 0.45 + 0.01 * i}
+        {"scenario.stop_time": 4.0, "components.plant.parameters.walking_speed": 0.45 + 0.01 * i}
         for i in range(runs)
     ]
     with tempfile.TemporaryDirectory() as tmp:
@@ -87,7 +87,7 @@ def main() -> None:
         a, b = nat[name] / ticks * 1e6, fm.get(name, float("nan")) / ticks * 1e6
         print(f"  {name:44s} {a:7.1f} {b:7.1f} {b / a:8.2f}")
     runs = 6 if args.quick else 12
-    print(f"\nsweep throughput, {runs} runs of {SWEEP_SCENARIO.name} (1.5 s each) [runs/min]")
+    print(f"\nsweep throughput, {runs} runs of {SWEEP_SCENARIO.name} (4 s simulated each) [runs/min]")
     print(f"{'executor':10s} {'1 worker':>9s} {'2 workers':>10s} {'ratio':>7s} {'target':>8s}")
     for ex in ("local", "dask"):
         one = sweep_throughput(ex, 1, runs)

@@ -20,6 +20,7 @@ import json
 import os
 import time as _time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -58,6 +59,27 @@ def run_one(job: dict) -> dict:
     return row
 
 
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def single_threaded_workers():
+    """Worker processes started inside this block use one BLAS/OpenMP thread each.
+
+    The sweep's parallelism is one process per core; a BLAS thread pool in
+    every worker would make them fight for the same cores. Variables the user
+    set are left alone.
+    """
+    added = [k for k in _THREAD_VARS if k not in os.environ]
+    for k in added:
+        os.environ[k] = "1"
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
 class LocalExecutor:
     """Local processes (spawned, so no state of the parent leaks into workers)."""
 
@@ -65,8 +87,10 @@ class LocalExecutor:
         self.workers = workers or os.cpu_count() or 1
 
     def run(self, fn: Callable[[dict], dict], jobs: list[dict]) -> Iterator[tuple[dict, dict | None, str]]:
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(fn, j): j for j in jobs}
+        with single_threaded_workers():
+            pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
+            futures = {pool.submit(fn, j): j for j in jobs}  # the workers start here, with the variables set
+        with pool:
             for fut in as_completed(futures):
                 job = futures[fut]
                 try:
@@ -93,7 +117,8 @@ class DaskExecutor:
         if self.address:
             client = Client(self.address, timeout="10s")
         else:
-            cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            with single_threaded_workers():
+                cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
         try:
             futures = {client.submit(fn, j, pure=False, key=f"cosim-run-{j['index']}-{os.getpid()}-{_time.time_ns()}"): j for j in jobs}
