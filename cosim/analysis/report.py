@@ -215,10 +215,13 @@ def write_html_report(outcomes, path: Path) -> None:
             parts.append("</table>")
         if o.summary:
             metrics = sorted({m for ms in o.summary.values() for m in ms})
-            parts.append("<h3>Metrics (mean &plusmn; standard error over repetitions)</h3><table><tr><th>variant</th>" + "".join(f"<th>{_e(m)}</th>" for m in metrics) + "</tr>")
+            parts.append("<h3>Metrics (mean &plusmn; standard error where a variant has repetitions)</h3><table><tr><th>variant</th>" + "".join(f"<th>{_e(m)}</th>" for m in metrics) + "</tr>")
             for variant, ms in o.summary.items():
                 cells = "".join(
-                    f"<td>{ms[m]['mean']:.4g} &plusmn; {ms[m]['se']:.2g} (n={ms[m]['n']})</td>" if m in ms else "<td>-</td>" for m in metrics
+                    ("<td>-</td>" if m not in ms else
+                     f"<td>{ms[m]['mean']:.4g}</td>" if ms[m]["n"] == 1 else
+                     f"<td>{ms[m]['mean']:.4g} &plusmn; {ms[m]['se']:.2g} (n={ms[m]['n']})</td>")
+                    for m in metrics
                 )
                 parts.append(f"<tr><td>{_e(variant)}</td>{cells}</tr>")
             parts.append("</table>")
