@@ -20,6 +20,8 @@ first ``[table]`` header: a TOML rule)::
     mass = 1.0                           # in the port's unit
     stiffness = { value = 100, unit = "N/m" }
     x0_mm = 10                           # edge unit as suffix: converted to m
+    [components.pd.parameters_by_type.pd_position]   # only while type = "pd_position"
+    kp = 400.0
 
     [inputs]                   # fixed input values
     "pd.x_ref" = 0.1
@@ -57,7 +59,7 @@ __all__ = ["Scenario", "ComponentSpec", "RecordSpec", "load_scenario", "parse_sc
 
 TOP_KEYS = {"scenario", "components", "connections", "inputs", "stimuli", "record", "metrics", "criteria", "variants", "repeat", "sweep", "hil", "report"}
 SCENARIO_KEYS = {"name", "description", "stop_time", "method", "seed", "paper"}
-COMPONENT_KEYS = {"type", "period", "rate_hz", "parameters", "fmu", "description"}
+COMPONENT_KEYS = {"type", "period", "rate_hz", "parameters", "parameters_by_type", "fmu", "description"}
 RECORD_KEYS = {"signals", "interval", "format"}
 
 # Units accepted at the edges (scenario values), converted to the port's SI unit.
@@ -241,6 +243,12 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         ptab = ctab.get("parameters", {})
         if not isinstance(ptab, dict):
             raise ScenarioError(f"{_where(src, key + '.parameters')}: expected a table")
+        by_type = ctab.get("parameters_by_type", {})
+        if not isinstance(by_type, dict) or not all(isinstance(v, dict) for v in by_type.values()):
+            raise ScenarioError(f"{_where(src, key + '.parameters_by_type')}: expected tables of parameters per component type")
+        # the parameters of the type in use join (and override) the common ones: swapping
+        # the type is then one line, each type keeping its own gains in the file
+        ptab = {**ptab, **by_type.get(ctab.get("type"), {})}
         for pname, pval in ptab.items():
             pkey = f"{key}.parameters.{pname}"
             if isinstance(pval, dict):

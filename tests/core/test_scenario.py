@@ -120,3 +120,19 @@ def test_record_unknown_signal_is_an_error(tmp_path):
     scn = load_scenario(MSD, overrides={"record.signals": ["plant.z"]})
     with pytest.raises(Exception, match="record plant.z: component plant has no input or output 'z'"):
         run_scenario(scn, tmp_path)
+
+
+def test_parameters_by_type_make_a_swap_one_line():
+    raw = {
+        "scenario": {"stop_time": 1.0},
+        "components": {"layer": {
+            "type": "tda_joint",
+            "parameters": {"prediction_time": 0.5},
+            "parameters_by_type": {"tda_joint": {"deformation_factor_hip": 0.02}, "am_joint": {"stiffness_hip": 50.0}},
+        }},
+        "variants": {"am": {"components.layer.type": "am_joint"}},
+    }
+    tda = parse_scenario(raw).components[0].parameters
+    am = parse_scenario(raw, variant="am").components[0].parameters
+    assert {k: v.value for k, v in tda.items()} == {"prediction_time": 0.5, "deformation_factor_hip": 0.02}
+    assert {k: v.value for k, v in am.items()} == {"prediction_time": 0.5, "stiffness_hip": 50.0}
