@@ -13,8 +13,10 @@ faults         :class:`FaultInjectingBus`
 realtime       :class:`RealTimeLoop` at 800 Hz with watchdog and clamping
 trace          ASC/BLF traces
 cia402         simulated CiA 402 drive (canopen LocalNode) for the canopen master
+sensors        sensor frames: non-joint plant signals (cuff forces) as float32 pairs
+runner         ``cosim hil``: a scenario's controller against the node (plant side = one or more components)
 """
 
 from __future__ import annotations
 
-__all__ = ["protocols", "dbc", "bus", "hub", "node", "faults", "realtime", "trace", "cia402"]
+__all__ = ["protocols", "dbc", "bus", "hub", "node", "faults", "realtime", "trace", "cia402", "sensors"]

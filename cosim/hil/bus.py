@@ -182,7 +182,7 @@ def bus_load(frames: Iterable[Any], rate_hz: float, bitrate: int) -> float:
     return bits * float(rate_hz) / float(bitrate)
 
 
-def check_bus_load(protocol: Any, rate_hz: float, bitrate: int, max_load: float = 0.8) -> float:
+def check_bus_load(protocol: Any, rate_hz: float, bitrate: int, max_load: float = 0.8, extra_frames: Iterable[Any] = ()) -> float:
     """The worst-case load of ``protocol`` at ``rate_hz`` on ``bitrate``; raise if above ``max_load``.
 
     Parameters
@@ -195,16 +195,20 @@ def check_bus_load(protocol: Any, rate_hz: float, bitrate: int, max_load: float 
         Bus bitrate [bit/s].
     max_load : float
         Largest allowed load [1].
+    extra_frames : iterable of FrameShape
+        Further frames per cycle (e.g. sensor frames of :mod:`cosim.hil.sensors`).
 
     Raises
     ------
     BusLoadError
         With the load, the limit and the usual remedy.
     """
-    load = bus_load(protocol.frames_per_cycle(), rate_hz, bitrate)
+    extra = list(extra_frames)
+    load = bus_load(list(protocol.frames_per_cycle()) + extra, rate_hz, bitrate)
     if load > max_load:
+        more = f" and {len(extra)} sensor frames" if extra else ""
         raise BusLoadError(
-            f"bus load {load:.1%} for {protocol.n_joints} {getattr(protocol, 'name', '?')} joints at {rate_hz:g} Hz "
+            f"bus load {load:.1%} for {protocol.n_joints} {getattr(protocol, 'name', '?')} joints{more} at {rate_hz:g} Hz "
             f"on {bitrate} bit/s exceeds the limit {max_load:.0%} (worst-case stuffing); "
             "use one bus per leg, fewer joints per bus or a lower rate"
         )

@@ -17,7 +17,18 @@ The plant is pluggable: any object with ``step(tau, dt) -> (q, qd,
 tau_applied)`` over arrays of the node's joints (an Exudyn plant later; a
 damped rigid joint, :class:`DampedJointPlant`, in the tests). Time is the
 wall clock: before each reply the plant is advanced to "now" in substeps of at
-most ``max_substep_s``.
+most ``max_substep_s``. With ``hold_until_command`` the plant's time stands
+still until the first motor command arrives (the plant's t = 0 is then the
+controller's first cycle, as in co-simulation, not the node's start).
+
+A plant may also publish **sensor frames** (:mod:`cosim.hil.sensors`): when
+it has a ``sensor_frames()`` method (or one is passed as ``sensor_source``),
+its frames are sent with every reply round, before the joint replies. A plant
+with a ``recorded()`` method returns its own recording at the end (put in the
+node's statistics as ``plant_record``). A plant with ``prepare(tau)`` is
+told the torque right after each reply round (once every joint has been
+commanded since the last time), so it can compute its next
+step ahead (off the reply path) and publish it when the clock gets there.
 
 :func:`run_virtual_mit_node` is the ``multiprocessing.Process`` target.
 """
@@ -122,6 +133,10 @@ class VirtualMitNode:
         Temperature reported in 8-byte replies [degC].
     clock : callable
         Monotonic clock [s].
+    sensor_source : callable, optional
+        ``sensor_source() -> list[can.Message]``: frames sent with every reply round, before the replies.
+    hold_until_command : bool
+        Keep the plant's time still until the first motor command.
     """
 
     def __init__(
@@ -133,6 +148,8 @@ class VirtualMitNode:
         max_substep_s: float = 0.001,
         temperature_c: float = 30.0,
         clock: Callable[[], float] = time.monotonic,
+        sensor_source: Callable[[], list[can.Message]] | None = None,
+        hold_until_command: bool = False,
     ):
         if command_timeout_s <= 0 or max_substep_s <= 0:
             raise HILError(f"virtual node: command_timeout_s {command_timeout_s} and max_substep_s {max_substep_s} must be > 0")
@@ -141,6 +158,10 @@ class VirtualMitNode:
         self.max_substep_s = float(max_substep_s)
         self.temperature_c = float(temperature_c)
         self.clock = clock
+        self.sensor_source = sensor_source
+        self.hold_until_command = bool(hold_until_command)
+        self._prepare = getattr(plant, "prepare", None)
+        self._round = np.zeros(protocol.n_joints, dtype=int)  # commands per joint not yet given to prepare
         n = protocol.n_joints
         self.p_des = np.zeros(n)
         self.v_des = np.zeros(n)
@@ -203,6 +224,9 @@ class VirtualMitNode:
         dt_total = now - self.t
         if dt_total <= 0.0:
             return
+        if self.hold_until_command and self.stats.commands == 0:
+            self.t = now  # the plant's time starts with the first command
+            return
         n_sub = max(1, int(math.ceil(dt_total / self.max_substep_s)))
         h = dt_total / n_sub
         for _ in range(n_sub):
@@ -235,6 +259,7 @@ class VirtualMitNode:
             self.p_des[j], self.v_des[j] = cmd.position + self.zero_offset[j], cmd.velocity
             self.kp[j], self.kd[j], self.tau_ff[j] = cmd.kp, cmd.kd, cmd.torque
             self.last_command_t[j] = self.clock()
+            self._round[j] += 1
             if self.timed_out[j]:
                 self.timed_out[j] = False
                 self._update_active()
@@ -255,8 +280,15 @@ class VirtualMitNode:
         joints = [j for j in (self._apply(m) for m in msgs) if j is not None]
         if joints:
             tau = self._torque()
+            if self.sensor_source is not None:
+                for m in self.sensor_source():
+                    self.bus.send(m)
             for j in joints:
                 self._reply(j, tau[j])
+            while self._prepare is not None and bool((self._round > 0).all()):
+                # every joint has its command of a round: the plant computes ahead, off the reply path
+                self._round -= 1
+                self._prepare(self._torque())
         return len(joints)
 
     def __call__(self, msgs: Sequence[can.Message]) -> int:
@@ -356,13 +388,20 @@ def run_hub_with_mit_node(
     spin: bool = False,
     stats_out: Any = None,
     realtime_priority: int | None = None,
+    hold_until_command: bool = False,
+    disable_gc: bool = False,
 ) -> None:
     """Process target: a hub on 127.0.0.1 with the virtual MIT node inside it (no TCP hop for the node).
 
     The controller reaches it with the stock socketcand client on the port put
     in ``port_out``. ``spin`` makes the hub poll without sleeping (lower and
     steadier latency at the cost of one busy core); ``realtime_priority``
-    attempts ``SCHED_FIFO`` for this process (quiet fallback).
+    attempts ``SCHED_FIFO`` for this process (quiet fallback);
+    ``hold_until_command`` see :class:`VirtualMitNode`; ``disable_gc`` turns
+    Python's cyclic garbage collector off while serving (no collection
+    pauses; reference counting still frees memory). The plant's
+    ``sensor_frames()`` (if any) are sent with every reply round and its
+    ``recorded()`` (if any) is returned in the statistics as ``plant_record``.
     """
     from .hub import SocketcandHub
     from .realtime import try_realtime_priority
@@ -371,8 +410,18 @@ def run_hub_with_mit_node(
 
     hub = SocketcandHub(port=0)
     bus = hub.attach_local(channel)
-    node = VirtualMitNode(bus, MitProtocol(**protocol_options), plant_factory(), command_timeout_s=command_timeout_s)
+    plant = plant_factory()
+    node = VirtualMitNode(
+        bus, MitProtocol(**protocol_options), plant, command_timeout_s=command_timeout_s,
+        sensor_source=getattr(plant, "sensor_frames", None), hold_until_command=hold_until_command,
+    )
     bus.on_receive = node
+    if disable_gc:
+        import gc
+
+        gc.collect()
+        gc.freeze()
+        gc.disable()
     port_out.put(hub.port)
     hub.spin = spin
     hub.start()
@@ -383,7 +432,11 @@ def run_hub_with_mit_node(
         hub.stop()
         bus.shutdown()
         if stats_out is not None:
-            stats_out.put(dict(node.stats.__dict__))
+            out = dict(node.stats.__dict__)
+            recorded = getattr(plant, "recorded", None)
+            if callable(recorded):
+                out["plant_record"] = recorded()
+            stats_out.put(out)
 
 
 def start_hub_with_mit_node(

@@ -36,6 +36,14 @@ when it is malformed (wrong length, unknown motor id), carries a drive error
 code, or is implausible (``|qd| > max_speed`` or a position step larger than
 ``max_speed * dt + position_tolerance`` from the last accepted sample).
 Rejected feedback does not refresh the watchdog.
+
+Other frames: a frame that is not a reply of the protocol goes to the
+optional ``on_foreign(msg, t_frame) -> bool`` hook (``t_frame`` is when the
+bus stamped it, in this loop's ``perf_counter`` time); a frame the hook takes
+(returns True) counts as ``sensor_frames``, any other as ``foreign_frames``
+(e.g. the sensor frames of :mod:`cosim.hil.sensors`). ``extra_frames`` (frame
+shapes sent on the bus per cycle besides the protocol's) enter the bus-load
+check.
 """
 
 from __future__ import annotations
@@ -319,6 +327,11 @@ class RealTimeLoop:
         ``supervisor(t, feedback, command) -> JointCommand`` applied before the watchdog and clamping.
     trace : object, optional
         Has ``on_message(msg)``; receives every frame sent and received.
+    on_foreign : callable, optional
+        ``on_foreign(msg, t_frame) -> bool`` for frames that are not replies
+        (see the module docstring); True when it took the frame.
+    extra_frames : sequence of FrameShape
+        Further frames per cycle for the bus-load check (e.g. sensor frames).
     """
 
     def __init__(
@@ -329,11 +342,13 @@ class RealTimeLoop:
         config: LoopConfig = LoopConfig(),
         supervisor: Callable[[float, Feedback, JointCommand], JointCommand] | None = None,
         trace: Any = None,
+        on_foreign: Callable[[can.Message, float], bool] | None = None,
+        extra_frames: Sequence[Any] = (),
     ):
         self.bus, self.protocol, self.controller, self.config = bus, protocol, controller, config
-        self.supervisor, self.trace = supervisor, trace
+        self.supervisor, self.trace, self.on_foreign = supervisor, trace, on_foreign
         self.period = 1.0 / config.rate_hz
-        self.bus_load = check_bus_load(protocol, config.rate_hz, config.bitrate, config.max_bus_load)
+        self.bus_load = check_bus_load(protocol, config.rate_hz, config.bitrate, config.max_bus_load, extra_frames)
         n = self.n = protocol.n_joints
         tl = _limit_array(config.torque_limit, n, "torque_limit")
         self.tau_lo = np.maximum(protocol.torque_min, -tl)
@@ -354,7 +369,7 @@ class RealTimeLoop:
             "frames_sent": 0, "replies_on_time": 0, "replies_late": 0, "replies_missing": 0,
             "rejected_malformed": 0, "rejected_error_code": 0, "rejected_implausible": 0,
             "foreign_frames": 0, "invalid_commands": 0, "send_errors": 0, "skipped_cycles": 0,
-            "watchdog_trips": 0, "emergency_stops": 0,
+            "watchdog_trips": 0, "emergency_stops": 0, "sensor_frames": 0,
         }
         self._t0 = 0.0
         self._wall_offset = time.time() - time.perf_counter()
@@ -400,7 +415,10 @@ class RealTimeLoop:
             self.counters["rejected_malformed"] += 1
             return
         if r is None:
-            self.counters["foreign_frames"] += 1
+            if self.on_foreign is not None and self.on_foreign(msg, t_frame):
+                self.counters["sensor_frames"] += 1
+            else:
+                self.counters["foreign_frames"] += 1
             return
         j, q, qd, tau, err = r
         if on_time and t_frame < self._sent_at[j]:
@@ -534,8 +552,12 @@ class RealTimeLoop:
                 raise HILError(f"real-time loop: motors {missing} did not answer within {self.config.startup_timeout_s} s")
         self.counters["replies_late"] = 0
 
-    def run(self, duration_s: float) -> LoopResult:
-        """Run for ``duration_s`` [s] (rounded to whole cycles) and return the statistics."""
+    def run(self, duration_s: float, until: Callable[[], bool] | None = None) -> LoopResult:
+        """Run for ``duration_s`` [s] (rounded to whole cycles) and return the statistics.
+
+        ``until``, if given, is asked after every cycle; the run ends early
+        when it returns True (the statistics then cover the cycles run).
+        """
         cfg, T, n = self.config, self.period, self.n
         n_cycles = max(1, int(round(duration_s / T)))
         lateness = np.full(n_cycles, np.nan)
@@ -597,6 +619,9 @@ class RealTimeLoop:
                         self.counters["skipped_cycles"] += skip
                         k += skip
                 k += 1
+                if until is not None and until():
+                    n_cycles = min(k, n_cycles)
+                    break
             if cfg.exit_on_end:
                 z = np.zeros(n)
                 self._send(self.protocol.command_frames(z, z, z, z, z))

@@ -12,8 +12,33 @@ side) and how its joints map to actuators::
     feedback_timeout = 0.01    # watchdog [s]
     safe_state = "damping"     # or "torque_off"
 
+Several components can make up the plant side (a robot and the simulated
+person wearing it): ``plant = ["plant", "person"]``; the **first** is the
+robot whose ``tau_/q_/qd_/tau_applied_<joint>`` ports map to the actuators.
+In the virtual node they run as one sub-system under the framework's
+:class:`~cosim.master.Master` (their connections among themselves, their
+fixed inputs and stimuli from the scenario), advanced in whole base ticks of
+its period as the node's wall clock goes on (catching up after a stall), from
+the first motor command on (the plant's t = 0 is the controller's first
+cycle). With ``plant_clock = "commands"`` the plant side advances one base
+tick per command round instead (a drive that integrates one control period
+per command, like a SYNC-driven one): the plant's time is the controller's,
+whatever stalls the host has, and the controller takes exactly one tick per
+cycle; the default ``"wall"`` follows the node's wall clock.
+
+Sensor signals: with ``sensor_frames = true`` (and optionally
+``sensor_base_id``, default 0x200) every other signal crossing from the
+plant side to the controller (the cuff forces, say) becomes a *sensor
+signal*, sent by the node in the frames of :mod:`cosim.hil.sensors` with
+every reply round and counted in the bus-load check; the manifest lists them
+under ``sensor_signals``. Plant-side signals in ``[record]`` that the
+controller does not receive are recorded by the node itself (in plant time)
+and merged into ``results.csv`` by row time (``node_recorded``).
+
 Every other component runs on the controller side, stepped by the master
-one base tick per real-time cycle; the plant is replaced there by a
+one base tick per real-time cycle (after cycles the loop skipped, up to 8
+more per cycle until it has caught up with the wall clock, which the node's
+plant follows: ``controller_catch_up_ticks`` in the loop statistics); the plant is replaced there by a
 feedback source of the same name whose outputs are the newest CAN feedback,
 so recorded signals and criteria keep their names. Connections into the
 plant's ``tau_<joint>`` become torque commands in MIT frames; connections
@@ -22,8 +47,10 @@ replies. Any other signal crossing between the plant and the controller is
 refused (no actuator frame carries it), with a message naming it.
 
 With ``--bus virtual`` (default) a virtual actuator node in its own process
-hosts the plant component itself (built from the same scenario) behind a
-socketcand-compatible hub on 127.0.0.1; with a bus file (TOML:
+hosts the plant side itself (built from the same scenario) behind a
+socketcand-compatible hub on 127.0.0.1 (under ``SCHED_FIFO`` like the loop
+where permitted; both processes run without Python's cyclic garbage
+collector during the run); with a bus file (TOML:
 ``interface``, ``channel``, ``bitrate``, ``[options]``) the same loop drives
 real drives on that bus and no node is started.
 
@@ -55,7 +82,10 @@ from ..timebase import hz_to_period_ns
 
 __all__ = ["HILSpec", "run_hil", "ScenarioJointPlant"]
 
-HIL_KEYS = {"plant", "joints", "motor_ids", "model", "rate_hz", "feedback_timeout", "safe_state", "command_timeout"}
+HIL_KEYS = {
+    "plant", "joints", "motor_ids", "model", "rate_hz", "feedback_timeout", "safe_state", "command_timeout",
+    "sensor_frames", "sensor_base_id", "plant_clock",
+}
 
 
 @dataclass(frozen=True)
@@ -68,6 +98,10 @@ class HILSpec:
     feedback_timeout: float = 0.01
     safe_state: str = "damping"
     command_timeout: float = 0.05
+    plant_side: tuple[str, ...] = ()
+    sensor_frames: bool = False
+    sensor_base_id: int = 0x200
+    plant_clock: str = "wall"
 
     @classmethod
     def from_scenario(cls, scn: Scenario) -> "HILSpec":
@@ -87,63 +121,195 @@ class HILSpec:
             raise ScenarioError(f"{where}: {len(joints)} joints but {len(ids)} motor_ids")
         if raw.get("safe_state", "damping") not in ("damping", "torque_off"):
             raise ScenarioError(f"{where}.safe_state = {raw['safe_state']!r}: use damping or torque_off")
-        if raw["plant"] not in {c.name for c in scn.components}:
-            raise ScenarioError(f"{where}.plant = {raw['plant']!r} is not a component of the scenario")
+        plants = raw["plant"]
+        plants = (plants,) if isinstance(plants, str) else tuple(plants)
+        if not plants or len(set(plants)) != len(plants):
+            raise ScenarioError(f"{where}.plant = {raw['plant']!r}: give one component or a list of distinct ones")
+        names = {c.name for c in scn.components}
+        for p in plants:
+            if p not in names:
+                raise ScenarioError(f"{where}.plant = {p!r} is not a component of the scenario")
+        if raw.get("plant_clock", "wall") not in ("wall", "commands"):
+            raise ScenarioError(f"{where}.plant_clock = {raw['plant_clock']!r}: use wall or commands")
+        if not isinstance(raw.get("sensor_frames", False), bool):
+            raise ScenarioError(f"{where}.sensor_frames = {raw['sensor_frames']!r}: use true or false")
         return cls(
-            raw["plant"], joints, ids, raw.get("model", "AK10-9"), float(raw.get("rate_hz", 800.0)),
+            plants[0], joints, ids, raw.get("model", "AK10-9"), float(raw.get("rate_hz", 800.0)),
             float(raw.get("feedback_timeout", 0.01)), raw.get("safe_state", "damping"),
-            float(raw.get("command_timeout", 0.05)),
+            float(raw.get("command_timeout", 0.05)), plants, bool(raw.get("sensor_frames", False)),
+            int(raw.get("sensor_base_id", 0x200)), raw.get("plant_clock", "wall"),
         )
 
 
+class _ListSink:
+    """Keeps recorded rows in memory (the node's plant-side recording)."""
+
+    def __init__(self) -> None:
+        self.names: list[str] = []
+        self.units: list[str] = []
+        self.rows: list[tuple[int, list[float]]] = []
+
+    def open(self, names: list[str], units: list[str]) -> None:
+        self.names, self.units = list(names), list(units)
+
+    def write(self, t_ns: int, values: list[float]) -> None:
+        self.rows.append((int(t_ns), [float(v) for v in values]))
+
+    def close(self) -> None:
+        pass
+
+
 class ScenarioJointPlant:
-    """The scenario's plant component as the virtual node's joint plant (``step(tau, dt)``).
+    """The scenario's plant side as the virtual node's joint plant (``step(tau, dt)``).
 
     Built inside the node process from the scenario file (Exudyn systems
-    cannot be pickled); advanced by the node's wall-clock substeps, each a
-    whole number of nanoseconds.
+    cannot be pickled): the plant-side components (``plant_side``, the first
+    is the actuated robot) with their connections among themselves, fixed
+    inputs and stimuli, run by a :class:`~cosim.master.Master` in whole base
+    ticks of the sub-system (components with a fixed period, e.g. the human
+    leg, reject any other step size).
+
+    Timing: tick ``m`` (from ``m T`` to ``(m+1) T``) takes the torque in
+    effect at its start, as in co-simulation. It is *computed early* --
+    :meth:`prepare`, called by the node right after its replies, runs the
+    next tick under the torque just commanded -- and *published on time*:
+    :meth:`step`, which accumulates the node's wall-clock substeps, makes
+    its outputs visible (to replies and sensor frames) once the clock has
+    reached ``(m+1) T``. The tick's cost is then off the reply path. Ticks
+    not prepared in time (after a stall) are run in :meth:`step` under the
+    current torque, catching up to the clock.
+
+    Parameters
+    ----------
+    scenario_path, overrides, variant
+        The scenario, as given to :func:`run_hil`.
+    plant : str or sequence of str
+        The plant-side components; the first has the joint ports.
+    joints : tuple of str
+        Joint names (``tau_<joint>`` inputs; ``q_``, ``qd_``, ``tau_applied_<joint>`` outputs).
+    sensor_names : sequence of str
+        ``"component.port"`` outputs sent in sensor frames.
+    record_names : sequence of str
+        ``"component.port"`` signals recorded here (returned by :meth:`recorded`).
+    sensor_base_id : int
+        Id of the first sensor frame.
+    clock : str
+        ``"wall"`` (above) or ``"commands"``: one tick per command round --
+        :meth:`prepare` runs the tick under the new torque and publishes it
+        at once (the next round's replies carry it), :meth:`step` does not
+        advance; the plant's time is then the number of rounds times the
+        period, immune to host stalls.
     """
 
-    def __init__(self, scenario_path: str, overrides: dict | None, variant: str | None, plant: str, joints: tuple[str, ...]):
+    def __init__(
+        self, scenario_path: str, overrides: dict | None, variant: str | None, plant, joints: tuple[str, ...],
+        sensor_names: tuple[str, ...] = (), record_names: tuple[str, ...] = (), sensor_base_id: int = 0x200,
+        clock: str = "wall",
+    ):
+        from .sensors import SensorFrameCodec
+
+        plants = (plant,) if isinstance(plant, str) else tuple(plant)
         scn = load_scenario(scenario_path, overrides, variant)
-        spec = next(c for c in scn.components if c.name == plant)
-        cls = resolve_class(spec.type, what=f"hil plant {plant}")
-        comp = cls(name=plant, period_ns=spec.period_ns)
-        for pname, pv in spec.parameters.items():
-            _set_parameter(comp, pname, pv, f"scenario {scn.label}")
-        for ref, value in scn.inputs.items():
-            cname, _, port = ref.partition(".")
-            if cname == plant:
-                comp.set(port, value)
-        comp.initialize(0)
+        full, _ = build_system(scn)
+        sub = System(f"scenario {scn.label} (plant side)")
+        for name in plants:
+            sub.add(full.components[name])
+        side = set(plants)
+        for c in full.connections:
+            if c.src in side and c.dst in side:
+                sub.connect(f"{c.src}.{c.src_port}", f"{c.dst}.{c.dst_port}")
+        for key, v in full.input_values.items():
+            if key[0] in side:
+                sub.input_values[key] = v
+        for key, fn in full.stimuli.items():
+            if key[0] in side:
+                sub.stimuli[key] = fn
+        comp = full.components[plants[0]]
+        for j in joints:  # driven by the bus; a placeholder value for the graph check
+            sub.input_values[(plants[0], f"tau_{j}")] = 0.0
+            comp.u[comp.input_index[f"tau_{j}"]] = 0.0
+        self.sink = _ListSink()
+        rec_interval = scn.record.interval_ns
+        self.master = Master(sub, method=scn.method, record=list(record_names), record_interval_ns=rec_interval, sink=self.sink)
+        hyper = sub.hyperperiod_ns()
+        self.master.initialize(hyper * (-(-3_600_000_000_000 // hyper)))  # any stop time: the node runs until told
+        self.base_ns = self.master.base_ns
         self.comp = comp
         self._tau = [comp.input_index[f"tau_{j}"] for j in joints]
         oi = comp.output_index
         self._q = [oi[f"q_{j}"] for j in joints]
         self._qd = [oi[f"qd_{j}"] for j in joints]
         self._ta = [oi[f"tau_applied_{j}"] for j in joints]
-        self._t_ns = 0
-        self._rest = 0.0
+        self._sensor_get = []
+        for ref in sensor_names:
+            cname, _, port = ref.partition(".")
+            c = sub.components[cname]
+            self._sensor_get.append((c.y, c.output_index[port]))
+        self.codec = SensorFrameCodec(sensor_names, sensor_base_id) if sensor_names else None
+        self.clock = clock
+        self._k = 0  # ticks computed
+        self._pub = 0  # ticks published
+        self._t_ns = 0.0  # node clock since the first command [ns]
+        self.error: str | None = None
+        self._out = self._snapshot()
+        self._pending = None
 
-    def _read(self):
+    def _snapshot(self):
         y = self.comp.y
-        return (np.array([y[i] for i in self._q]), np.array([y[i] for i in self._qd]), np.array([y[i] for i in self._ta]))
+        return (
+            np.array([y[i] for i in self._q]), np.array([y[i] for i in self._qd]), np.array([y[i] for i in self._ta]),
+            [y[i] for y, i in self._sensor_get],
+        )
 
-    def step(self, tau: np.ndarray, dt: float):
+    def _tick(self, tau) -> None:
         u = self.comp.u
         for i, v in zip(self._tau, tau):
             u[i] = float(v)
-        total = dt * 1e9 + self._rest
-        dt_ns = int(total)
-        self._rest = total - dt_ns
-        if dt_ns > 0:
-            self.comp.do_step(self._t_ns, dt_ns)
-            self._t_ns += dt_ns
-        return self._read()
+        try:
+            self.master.tick(self._k)
+        except Exception as exc:  # freeze the plant; reported with the recording
+            self.error = f"plant side at t={self._k * self.base_ns / 1e9:.6g} s: {type(exc).__name__}: {exc}"
+            return
+        self._k += 1
+        self._pending = self._snapshot()
+
+    def prepare(self, tau: np.ndarray) -> None:
+        """Compute the next tick now under ``tau`` [N.m] (published when its time comes)."""
+        if self.error is None and self._k == self._pub:
+            self._tick(tau)
+            if self.clock == "commands" and self.error is None:
+                self._pub += 1
+                self._out = self._pending
+
+    def step(self, tau: np.ndarray, dt: float):
+        if dt > 0.0 and self.error is None and self.clock == "wall":
+            self._t_ns += dt * 1e9
+            base = self.base_ns
+            while (self._pub + 1) * base <= self._t_ns + 1.0:  # 1 ns of rounding tolerated
+                if self._k == self._pub:
+                    self._tick(tau)
+                    if self.error is not None:
+                        break
+                self._pub += 1
+                self._out = self._pending
+        return self._out[0], self._out[1], self._out[2]
+
+    def sensor_frames(self) -> list:
+        """The sensor frames of the published plant outputs (:mod:`cosim.hil.sensors`)."""
+        if self.codec is None:
+            return []
+        return self.codec.encode(self._out[3])
+
+    def recorded(self) -> dict:
+        """The plant-side recording: names, units, rows ``(t_ns, values)``, ticks run and any error."""
+        return {
+            "names": self.sink.names, "units": self.sink.units, "rows": self.sink.rows,
+            "ticks": self._pub, "base_ns": self.base_ns, "error": self.error,
+        }
 
 
-def _plant_factory(scenario_path, overrides, variant, plant, joints):
-    return ScenarioJointPlant(scenario_path, overrides, variant, plant, joints)
+def _plant_factory(scenario_path, overrides, variant, plant, joints, sensor_names=(), record_names=(), sensor_base_id=0x200, clock="wall"):
+    return ScenarioJointPlant(scenario_path, overrides, variant, plant, joints, sensor_names, record_names, sensor_base_id, clock)
 
 
 class FeedbackSource(Component):
@@ -164,29 +330,58 @@ class FeedbackSource(Component):
 
 
 def _split(system: System, spec: HILSpec, label: str):
+    """Sort the connections crossing between the plant side and the controller side."""
     plant = system.components[spec.plant]
+    side = set(spec.plant_side or (spec.plant,))
     allowed_out = {f"{k}_{j}": (k, n) for n, j in enumerate(spec.joints) for k in ("q", "qd", "tau_applied")}
     allowed_in = {f"tau_{j}": n for n, j in enumerate(spec.joints)}
     for name in list(allowed_in) + list(allowed_out):
         if name not in plant.ports:
             raise HILError(f"scenario {label}: hil plant {spec.plant} has no port {name!r} for joint mapping")
-    feedback, commands = [], []
+    feedback, commands, sensors = [], [], []
+    hint = "" if spec.sensor_frames else "; set [hil] sensor_frames = true to send it in a sensor frame"
     for c in system.connections:
-        if c.src == spec.plant and c.dst != spec.plant:
-            if c.src_port not in allowed_out:
+        if c.src in side and c.dst not in side:
+            if c.src == spec.plant and c.src_port in allowed_out:
+                feedback.append(c)
+            elif spec.sensor_frames:
+                sensors.append(c)
+            else:
                 raise HILError(
                     f"scenario {label}: connection {c} crosses the CAN bus but no actuator frame carries "
-                    f"{spec.plant}.{c.src_port} (only q_, qd_, tau_applied_<joint>)"
+                    f"{c.src}.{c.src_port} (only q_, qd_, tau_applied_<joint>{hint})"
                 )
-            feedback.append(c)
-        elif c.dst == spec.plant and c.src != spec.plant:
-            if c.dst_port not in allowed_in:
+        elif c.dst in side and c.src not in side:
+            if c.dst != spec.plant or c.dst_port not in allowed_in:
                 raise HILError(
                     f"scenario {label}: connection {c} crosses the CAN bus but no actuator frame carries "
-                    f"{spec.plant}.{c.dst_port} (only tau_<joint> commands)"
+                    f"{c.dst}.{c.dst_port} (only tau_<joint> commands)"
                 )
             commands.append(c)
-    return plant, allowed_out, allowed_in, feedback, commands
+    return plant, allowed_out, allowed_in, feedback, commands, sensors
+
+
+def _merge_node_record(path: Path, record: dict, period_ns: int) -> list[str]:
+    """Append the node's plant-side columns to the controller-side CSV by row time; return their names."""
+    import csv
+
+    names, units, rows = record.get("names") or [], record.get("units") or [], record.get("rows") or []
+    if not names:
+        return []
+    by_t = {int(t): v for t, v in rows}
+    with open(path, newline="") as f:
+        table = list(csv.reader(f))
+    header, body = table[0], table[1:]
+    header += [f"{n} [{u}]" for n, u in zip(names, units)]
+    nan = ["nan"] * len(names)
+    for r in body:
+        v = by_t.get(int(round(float(r[0]) * 1e9)))
+        r += nan if v is None else [repr(float(x)) for x in v]
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        csv.writer(f).writerows([header] + body)
+    tmp.replace(path)
+    return list(names)
 
 
 def run_hil(
@@ -202,6 +397,7 @@ def run_hil(
     from .node import start_hub_with_mit_node
     from .protocols.mit_protocol import MitProtocol
     from .realtime import LoopConfig, RealTimeLoop, WatchdogConfig
+    from .sensors import SensorFrameCodec
     from .trace import TraceRecorder
 
     # python-can's socketcand client logs every frame that spans two TCP reads
@@ -209,69 +405,156 @@ def run_hil(
     scenario = str(Path(scenario).resolve())
     scn = load_scenario(scenario, overrides, variant)
     spec = HILSpec.from_scenario(scn)
+    side = tuple(spec.plant_side or (spec.plant,))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     full, checksums = build_system(scn)
-    plant, allowed_out, allowed_in, feedback, commands = _split(full, spec, scn.label)
+    plant, allowed_out, allowed_in, feedback, commands, sensors = _split(full, spec, scn.label)
     period_ns = hz_to_period_ns(spec.rate_hz, "hil.rate_hz")
 
-    # controller side: every component but the plant, plus the feedback source
+    # what the controller side receives, per plant-side component
+    used: dict[str, list[str]] = {}
+    for c in feedback + sensors:
+        used.setdefault(c.src, [])
+        if c.src_port not in used[c.src]:
+            used[c.src].append(c.src_port)
+    for ports in used.values():
+        ports.sort()
+    sensor_names = tuple(sorted({f"{c.src}.{c.src_port}" for c in sensors}))
+
+    # controller side: every component but the plant side, plus feedback sources
     ctrl = System(f"scenario {scn.label} (controller side)")
-    used = sorted({c.src_port for c in feedback})
-    src = FeedbackSource(spec.plant, tuple(plant.ports[p] for p in used), period_ns)
-    ctrl.add(src)
+    sources: dict[str, FeedbackSource] = {}
+    for name, ports in used.items():
+        sources[name] = ctrl.add(FeedbackSource(name, tuple(full.components[name].ports[p] for p in ports), period_ns))
     for name, comp in full.components.items():
-        if name != spec.plant:
+        if name not in side:
             ctrl.add(comp)
     for c in full.connections:
-        if c.dst == spec.plant:
+        if c.dst in side:
             continue
         ctrl.connect(f"{c.src}.{c.src_port}", f"{c.dst}.{c.dst_port}")
     for (cname, pname), v in full.input_values.items():
-        if cname != spec.plant:
+        if cname not in side:
             ctrl.input_values[(cname, pname)] = v
     for key, fn in full.stimuli.items():
-        if key[0] != spec.plant:
+        if key[0] not in side:
             ctrl.stimuli[key] = fn
     stop_ns = scn.stop_ns if duration is None else round(duration * 1e9)
-    record = [r for r in (scn.record.signals or []) if r.split(".")[0] != spec.plant or r.split(".")[1] in used] or None
+
+    def on_ctrl(ref: str) -> bool:
+        cname, _, port = ref.partition(".")
+        return cname not in side or port in used.get(cname, ())
+
+    if scn.record.signals:
+        record = [r for r in scn.record.signals if on_ctrl(r)] or None
+        node_record = tuple(r for r in scn.record.signals if not on_ctrl(r))
+    else:
+        record = None
+        node_record = tuple(
+            f"{n}.{p.name}" for n in side if n != spec.plant or len(side) > 1
+            for p in full.components[n].output_ports if p.name not in used.get(n, ())
+        ) if spec.sensor_frames else ()
     sink = CSVSink(out / "results.csv")
     master = Master(ctrl, method=scn.method, record=record, record_interval_ns=scn.record.interval_ns, sink=sink)
     n_ticks = stop_ns // period_ns
-    fb_map = [(src.output_index[p], allowed_out[p]) for p in used]
+    src = sources.get(spec.plant)
+    fb_map = [(src.output_index[p], allowed_out[p]) for p in used.get(spec.plant, ()) if p in allowed_out] if src else []
     cmd_map = [(full.components[c.src].y, full.components[c.src].output_index[c.src_port], allowed_in[c.dst_port]) for c in commands]
-    state = {"k": 0, "cmd": np.zeros(len(spec.joints)), "error": None}
+    state = {"k": 0, "cmd": np.zeros(len(spec.joints)), "error": None, "sensor_t": -np.inf, "caught_up": 0, "first_ticks_s": []}
+
+    codec = None
+    sensor_slots: list[tuple[list, int]] = []
+    if sensor_names:
+        protocol_ids = {*spec.motor_ids, 0}
+        codec = SensorFrameCodec(sensor_names, spec.sensor_base_id)
+        clash = sorted(protocol_ids & set(codec.ids))
+        if clash:
+            raise HILError(f"scenario {scn.label}: hil.sensor_base_id {spec.sensor_base_id:#x}: sensor frame id {clash[0]:#x} is an actuator id")
+        for ref in sensor_names:
+            cname, _, port = ref.partition(".")
+            sensor_slots.append((sources[cname].y, sources[cname].output_index[port]))
+
+    def on_sensor(msg, t_frame: float) -> bool:
+        try:
+            r = codec.decode(msg.arbitration_id, bytes(msg.data))
+        except HILError:
+            return False
+        if r is None:
+            return False
+        i0, vals = r
+        for n, v in enumerate(vals):
+            if v == v:  # NaN: keep the last value
+                lst, idx = sensor_slots[i0 + n]
+                lst[idx] = v
+        state["sensor_t"] = t_frame
+        return True
+
+    period_s = period_ns / 1e9
+    # extra ticks per cycle after skipped cycles (none when the plant counts command rounds)
+    max_catch_up = 8 if spec.plant_clock == "wall" else 0
 
     def controller(t: float, fb) -> np.ndarray:
         if state["error"] is not None or state["k"] >= n_ticks:
             return state["cmd"]
-        y = src.y
-        for i, (kind, j) in fb_map:
-            y[i] = float(fb.q[j] if kind == "q" else fb.qd[j] if kind == "qd" else fb.tau[j])
+        if src is not None:
+            y = src.y
+            for i, (kind, j) in fb_map:
+                y[i] = float(fb.q[j] if kind == "q" else fb.qd[j] if kind == "qd" else fb.tau[j])
+        # tick 0 before cycle 0 (t = 0), tick k + 1 in cycle k; after skipped cycles
+        # the controller catches up with the wall clock (the node's plant follows it)
+        target = 1 if t <= 0.0 or not max_catch_up else min(n_ticks, int(t / period_s) + 2, state["k"] + 1 + max_catch_up)
+        t_call = _time.perf_counter()
         try:
-            if state["k"] == 0 and not master._initialized:
-                master.initialize(stop_ns)
-                if master.base_ns != period_ns:
-                    raise HILError(f"scenario {scn.label}: controller-side base tick {master.base_ns} ns is not the loop period {period_ns} ns")
-            master.tick(state["k"])
+            while True:
+                master.tick(state["k"])
+                state["k"] += 1
+                if state["k"] >= target:
+                    break
+                state["caught_up"] += 1
         except Exception as exc:  # the loop goes to its safe state; the error is reported after
             state["error"] = exc
             return np.zeros(len(spec.joints))
-        state["k"] += 1
+        if state["k"] <= 3:
+            state["first_ticks_s"].append(_time.perf_counter() - t_call)
         cmd = state["cmd"]
         for lst, i, j in cmd_map:
             cmd[j] = lst[i]
         return cmd
 
+    # initialize the controller side before the loop (it can take a good part of a
+    # second), from the plant side's initial outputs: a local copy of the plant side
+    # is built and initialized for them, as the node does
+    t_init = _time.perf_counter()
+    local = _plant_factory(scenario, overrides, variant, side if len(side) > 1 else spec.plant, spec.joints)
+    for name, source in sources.items():
+        comp = local.master.system.components[name]
+        for p in used[name]:
+            source.y[source.output_index[p]] = comp.y[comp.output_index[p]]
+    local.master.terminate()
+    del local
+    master.initialize(stop_ns)
+    if master.base_ns != period_ns:
+        raise HILError(f"scenario {scn.label}: controller-side base tick {master.base_ns} ns is not the loop period {period_ns} ns")
+    init_s = _time.perf_counter() - t_init
+
     protocol_options = {"model": spec.model, "motor_ids": spec.motor_ids}
     protocol = MitProtocol(**protocol_options)
     node = None
+    node_stats: dict = {}
     if bus == "virtual":
         from functools import partial
 
-        factory = partial(_plant_factory, scenario, overrides, variant, spec.plant, spec.joints)
-        node = start_hub_with_mit_node(protocol_options, factory, command_timeout_s=spec.command_timeout)
-        proc, stop_event, port, _stats = node
+        factory = partial(
+            _plant_factory, scenario, overrides, variant, side if len(side) > 1 else spec.plant, spec.joints,
+            sensor_names, node_record, spec.sensor_base_id, spec.plant_clock,
+        )
+        node = start_hub_with_mit_node(
+            protocol_options, factory, command_timeout_s=spec.command_timeout, hold_until_command=True,
+            realtime_priority=10,  # as the loop: the node must not starve behind it (quiet fallback)
+            disable_gc=True,
+        )
+        proc, stop_event, port, node_stats_q = node
         config = BusConfig("socketcand", "vcan0", 1_000_000, (("host", "127.0.0.1"), ("port", port)))
     else:
         try:
@@ -286,36 +569,76 @@ def run_hil(
     )
     wall0 = _time.perf_counter()
     can_bus = open_bus(config)
+    # no cyclic garbage collection during the loop (a full collection can pause it for
+    # tens of ms); reference counting still frees everything else
+    import gc
+
+    gc.collect()
+    gc.freeze()
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
     status, error = "completed", ""
     try:
-        loop = RealTimeLoop(can_bus, protocol, controller, loop_cfg, trace=trace)
-        result = loop.run(n_ticks / spec.rate_hz)
+        loop = RealTimeLoop(
+            can_bus, protocol, controller, loop_cfg, trace=trace,
+            on_foreign=on_sensor if codec is not None else None,
+            extra_frames=codec.frames_per_cycle() if codec is not None else (),
+        )
+        if spec.plant_clock == "commands":
+            # skipped cycles cost ticks here: run on until the controller has taken them all
+            result = loop.run(1.5 * n_ticks / spec.rate_hz + 1.0, until=lambda: state["k"] >= n_ticks or state["error"] is not None)
+        else:
+            result = loop.run(n_ticks / spec.rate_hz)
         stats = result.summary()
     except CosimError as exc:
         status, error, stats = "failed", str(exc), {}
     finally:
+        if gc_was_enabled:
+            gc.enable()
+        gc.unfreeze()
         can_bus.shutdown()
         if node is not None:
             node[1].set()
+            try:
+                node_stats = node[3].get(timeout=30.0)
+            except Exception:  # the node died: no statistics
+                node_stats = {}
             node[0].join(timeout=5)
         master.terminate()
         trace.close()
+    plant_record = node_stats.pop("plant_record", None) or {}
     if state["error"] is not None:
         status, error = "failed", f"controller side at t={state['k'] * period_ns / 1e9:.6g} s: {state['error']}"
+    elif plant_record.get("error"):
+        status, error = "failed", plant_record["error"]
     elif stats.get("watchdog_tripped"):
         status, error = "failed", f"watchdog tripped at t={stats.get('trip_time_s')} s (feedback lost)"
     info = master.info
     info.status = status
     info.reached_ns = state["k"] * period_ns
+    merged: list[str] = []
+    if plant_record and (out / "results.csv").exists():
+        merged = _merge_node_record(out / "results.csv", plant_record, period_ns)
     try:
         data = read_csv(out / "results.csv")
     except (OSError, ValueError, StopIteration):
         data = None
     metrics, verdicts = _judge_run(scn, data, info, variant)
+    node_info = {k: v for k, v in node_stats.items()}
+    if plant_record:
+        node_info["plant_ticks"] = plant_record.get("ticks")
+        node_info["plant_base_tick_ns"] = plant_record.get("base_ns")
+    if stats:
+        stats["controller_ticks"] = state["k"]
+        stats["controller_catch_up_ticks"] = state["caught_up"]
+        stats["controller_init_s"] = init_s
+        stats["controller_first_ticks_s"] = state["first_ticks_s"]
     manifest = {
         "scenario": scn.name, "file": scenario, "mode": "hil", "bus": bus if bus != "virtual" else "virtual (hub + node on 127.0.0.1)",
         "resolved": scn.raw, "status": status, "error": error or None, "stop_time_s": stop_ns / 1e9,
         "reached_time_s": info.reached_ns / 1e9, "wall_time_s": _time.perf_counter() - wall0, "loop": stats,
+        "plant_side": list(side), "plant_clock": spec.plant_clock, "sensor_signals": list(sensor_names),
+        "sensor_frame_ids": list(codec.ids) if codec is not None else [], "node_recorded": merged, "node": node_info,
         "metrics": metrics, "verdicts": [v.as_dict() for v in verdicts], "results": "results.csv", "trace": "trace.asc",
         "fmu_checksums": checksums, "versions": package_versions(), "seed": scn.seed,
     }
