@@ -11,7 +11,9 @@ Measures, each against its baseline in the same run:
   and 2 local workers and with a local Dask cluster of 1 and 2 workers
   (target: 2 workers >= 1.8 x 1); measure it on an otherwise idle machine.
 
-Run: ``.venv/bin/python benchmarks/bench_obstacle.py [--quick]``.
+Run: ``.venv/bin/python benchmarks/bench_obstacle.py [--quick] [--repeat N] [--native-only]``.
+``--repeat N`` keeps the best of N runs of each path (the machine is shared:
+single runs vary by 10-20 %); ``--native-only`` skips the FMU path and the sweeps.
 """
 
 from __future__ import annotations
@@ -71,21 +73,27 @@ def sweep_throughput(executor: str, workers: int, runs: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="shorter runs")
+    ap.add_argument("--repeat", type=int, default=1, help="best of N runs per path (real-time factor and costs)")
+    ap.add_argument("--native-only", action="store_true", help="only the native path, no FMU path, no sweeps")
     args = ap.parse_args()
     stop = 3.0 if args.quick else 6.0
     print(f"obstacle scenario, HTDA variant, {stop:g} s simulated\n")
     print(f"{'path':10s} {'real-time factor':>17s} {'target':>8s}")
     rows = {}
-    for fmu in (False, True):
-        rtf, cost, ticks = run_rtf(fmu, stop)
+    for fmu in (False,) if args.native_only else (False, True):
+        runs = [run_rtf(fmu, stop) for _ in range(max(1, args.repeat))]
+        rtf, ticks = max(r[0] for r in runs), runs[0][2]
+        cost = {name: min(r[1][name] for r in runs) for name in runs[0][1]}  # least disturbed run per component
         rows[fmu] = (rtf, cost, ticks)
         print(f"{'FMU' if fmu else 'native':10s} {rtf:16.1f}x {'>= 10x' if fmu else '>= 20x':>8s}")
     print(f"\nper-component step cost [us per 800 Hz tick]   native    FMU   FMU/native")
-    nat, fm = rows[False][1], rows[True][1]
+    nat, fm = rows[False][1], rows[True][1] if True in rows else {}
     ticks = rows[False][2]
     for name in sorted(nat, key=lambda n: -nat[n]):
         a, b = nat[name] / ticks * 1e6, fm.get(name, float("nan")) / ticks * 1e6
         print(f"  {name:44s} {a:7.1f} {b:7.1f} {b / a:8.2f}")
+    if args.native_only:
+        return
     runs = 6 if args.quick else 12
     print(f"\nsweep throughput, {runs} runs of {SWEEP_SCENARIO.name} (4 s simulated each) [runs/min]")
     print(f"{'executor':10s} {'1 worker':>9s} {'2 workers':>10s} {'ratio':>7s} {'target':>8s}")

@@ -263,6 +263,9 @@ class RhythmicDMP:
         self._centers = params.centers
         self._width = params.width
         self._cache: dict[tuple[float, float], tuple] = {}
+        # hot-path copies: the goal as Python floats (same values) and a kernel work buffer
+        self._goal_list = g.tolist()
+        self._psi = np.empty(params.n_kernels)
 
     @classmethod
     def from_demonstration(
@@ -294,8 +297,24 @@ class RhythmicDMP:
     # ---------------------------------------------------------- evaluation
     def forcing(self, phi: float, r: float) -> np.ndarray:
         """f(phi) r [unit] (Zhou 2024, eq. 4)."""
-        psi = np.exp(self._width * (np.cos(phi - self._centers) - 1.0))  # Zhou 2024, eq. 5
+        psi = self._kernel_values(phi)
         return (psi @ self.weights) * (r / psi.sum())  # Zhou 2024, eq. 4
+
+    def _kernel_values(self, phi: float) -> np.ndarray:
+        """psi_i(phi) (Zhou 2024, eq. 5) in the work buffer (valid until the next call)."""
+        psi = self._psi
+        np.subtract(phi, self._centers, out=psi)
+        np.cos(psi, out=psi)
+        np.subtract(psi, 1.0, out=psi)
+        np.multiply(self._width, psi, out=psi)
+        np.exp(psi, out=psi)  # Zhou 2024, eq. 5
+        return psi
+
+    def _forcing_floats(self, phi: float, r: float) -> list[float]:
+        """:meth:`forcing` as a list of Python floats (the same numbers)."""
+        psi = self._kernel_values(phi)
+        scale = r / float(np.add.reduce(psi))  # = psi.sum()
+        return [m * scale for m in (psi @ self.weights).tolist()]  # Zhou 2024, eq. 4
 
     def initial_state(self, phi0: float = 0.0, r0: float = 1.0, demonstration=None) -> RhythmicDMPState:
         """A state at phase ``phi0`` [rad].
@@ -323,7 +342,12 @@ class RhythmicDMP:
             aug[0, 1] = 1.0 / kappa
             aug[1, 0], aug[1, 1], aug[1, 2] = -a * b / kappa, -a / kappa, 1.0 / kappa
             e = expm(aug * dt)
-            got = (e[0, 0], e[0, 1], e[1, 0], e[1, 1], e[0, 2], e[1, 2])
+            got = tuple(float(v) for v in (e[0, 0], e[0, 1], e[1, 0], e[1, 1], e[0, 2], e[1, 2])) + (
+                math.exp(-self.params.alpha_r * 0.5 * dt / kappa),  # Zhou 2024, eq. 3, exact over dt / 2
+                0.5 * dt / kappa,  # phase advance over dt / 2 (eq. 2)
+                dt / kappa,  # phase advance over dt
+                a * b,
+            )
             if len(self._cache) > 16:
                 self._cache.clear()
             self._cache[key] = got
@@ -344,19 +368,20 @@ class RhythmicDMP:
             Temporal scaling [s/rad]; defaults to the parameter.
         """
         kappa = self.params.kappa if kappa is None else kappa
-        a, b = self.params.alpha, self.params.beta
-        decay_half = math.exp(-self.params.alpha_r * 0.5 * dt / kappa)  # Zhou 2024, eq. 3, exact
+        a00, a01, a10, a11, b0, b1, decay_half, half_phase, phase_step, ab = self._discrete(dt, kappa)
         r_mid = r0 + (state.r - r0) * decay_half
-        phi_mid = state.phi + 0.5 * dt / kappa  # Zhou 2024, eq. 2 (kappa phidot = 1)
-        u = a * b * self.goal + self.forcing(phi_mid, r_mid)  # Zhou 2024, eq. 1
-        a00, a01, a10, a11, b0, b1 = self._discrete(dt, kappa)
-        q, z = state.q, state.z
-        q_new = a00 * q + a01 * z + b0 * u
-        z_new = a10 * q + a11 * z + b1 * u
-        state.q = q_new
-        state.z = z_new
+        phi_mid = state.phi + half_phase  # Zhou 2024, eq. 2 (kappa phidot = 1)
+        f = self._forcing_floats(phi_mid, r_mid)
+        # element by element in Python floats: the same IEEE operations as the array expressions
+        q_new, z_new = [], []
+        for g, fi, qi, zi in zip(self._goal_list, f, state.q.tolist(), state.z.tolist()):
+            ui = ab * g + fi  # Zhou 2024, eq. 1
+            q_new.append(a00 * qi + a01 * zi + b0 * ui)
+            z_new.append(a10 * qi + a11 * zi + b1 * ui)
+        state.q = np.array(q_new)
+        state.z = np.array(z_new)
         state.r = r0 + (state.r - r0) * decay_half * decay_half
-        state.phi = (state.phi + dt / kappa) % TWO_PI
+        state.phi = (state.phi + phase_step) % TWO_PI
 
     def velocity(self, state: RhythmicDMPState, kappa: float | None = None) -> np.ndarray:
         """dq/dt = z / kappa [unit/s] (eq. 1)."""
@@ -365,8 +390,16 @@ class RhythmicDMP:
     def acceleration(self, state: RhythmicDMPState, kappa: float | None = None) -> np.ndarray:
         """d2q/dt2 [unit/s2] (eq. 1)."""
         kappa = self.params.kappa if kappa is None else kappa
+        return np.array(self.acceleration_floats(state, kappa))
+
+    def acceleration_floats(self, state: RhythmicDMPState, kappa: float | None = None) -> list[float]:
+        """:meth:`acceleration` as a list of Python floats [unit/s2] (the same numbers)."""
+        kappa = self.params.kappa if kappa is None else kappa
         a, b = self.params.alpha, self.params.beta
-        return (a * (b * (self.goal - state.q) - state.z) + self.forcing(state.phi, state.r)) / kappa**2
+        k2 = kappa**2
+        f = self._forcing_floats(state.phi, state.r)
+        return [(a * (b * (g - qi) - zi) + fi) / k2  # Zhou 2024, eq. 1
+                for g, qi, zi, fi in zip(self._goal_list, state.q.tolist(), state.z.tolist(), f)]
 
 
 class DMPTorqueEstimator:

@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import ControllerParameterError
-from .twolink import RobotModel
+from .twolink import RobotModel, TwoLinkModel
 
 __all__ = [
     "SampledPath",
@@ -63,6 +63,9 @@ def _check_vec2(name: str, value, nonneg: bool = True) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- path
+# windows of more segments than this are searched with numpy (faster than the loop there)
+_VECTOR_MIN_SEGMENTS = 50
+
 class SampledPath:
     """A sampled task-space path with the reference velocity at each sample.
 
@@ -110,18 +113,32 @@ class SampledPath:
         self._dx = self.seg_dir[:, 0].tolist()
         self._dy = self.seg_dir[:, 1].tolist()
         self._il = self.seg_inv_len2.tolist()
+        self._vx = self.velocities[:, 0].tolist()
+        self._vy = self.velocities[:, 1].tolist()
         # the segments as tuples, three times over so that a wrapped window is one slice
         rows = list(zip(self._ax, self._ay, self._dx, self._dy, self._il))
         self._rows = rows * 3 if self.closed else rows
         self._row_offset = self.n_segments if self.closed else 0
+        # the same segments as arrays (three times over on a closed path) for the vectorised
+        # search of wide windows, and work buffers (no allocation per call)
+        reps = 3 if self.closed else 1
+        self._ax3 = np.tile(self.seg_start[:, 0], reps)
+        self._ay3 = np.tile(self.seg_start[:, 1], reps)
+        self._dx3 = np.tile(self.seg_dir[:, 0], reps)
+        self._dy3 = np.tile(self.seg_dir[:, 1], reps)
+        self._il3 = np.tile(self.seg_inv_len2, reps)
+        m = self.n_segments
+        self._buf_ex, self._buf_ey, self._buf_t, self._buf_w = (np.empty(m) for _ in range(4))
+        self._buf_mask = np.empty(m, dtype=bool)
 
     def point_velocity(self, index: int, t: float) -> tuple[float, float]:
         """Reference velocity [m/s] at fraction ``t`` of segment ``index`` (linear interpolation)."""
         j = index + 1
         if j >= self.n_points:
             j = 0 if self.closed else self.n_points - 1
-        v0, v1 = self.velocities[index], self.velocities[j]
-        return (v0[0] + t * (v1[0] - v0[0]), v0[1] + t * (v1[1] - v0[1]))
+        vx, vy = self._vx, self._vy  # Python floats (numpy scalars are slower; same IEEE results)
+        v0x, v0y = vx[index], vy[index]
+        return (v0x + t * (vx[j] - v0x), v0y + t * (vy[j] - v0y))
 
     def project_range(self, px: float, py: float, first: int, last: int) -> tuple[int, float, float, bool]:
         """Nearest point of ``(px, py)`` [m] on segments ``first..last`` (indices wrap on a closed path;
@@ -134,6 +151,36 @@ class SampledPath:
         """
         n = self.n_segments
         off = self._row_offset
+        if last - first >= _VECTOR_MIN_SEGMENTS:
+            # vectorised: the same IEEE operations element by element as the loop below, so
+            # bit-identical results; argmin takes the first minimum like the loop's strict <
+            lo, hi = off + first, off + last + 1
+            m = hi - lo
+            ex, ey, t, w, mask = self._buf_ex[:m], self._buf_ey[:m], self._buf_t[:m], self._buf_w[:m], self._buf_mask[:m]
+            dx, dy = self._dx3[lo:hi], self._dy3[lo:hi]
+            np.subtract(px, self._ax3[lo:hi], out=ex)
+            np.subtract(py, self._ay3[lo:hi], out=ey)
+            np.multiply(ex, dx, out=t)
+            np.multiply(ey, dy, out=w)
+            np.add(t, w, out=t)
+            np.multiply(t, self._il3[lo:hi], out=t)
+            np.less(t, 0.0, out=mask)  # the loop's clamp exactly (keeps -0.0 and NaN)
+            np.copyto(t, 0.0, where=mask)
+            np.greater(t, 1.0, out=mask)
+            np.copyto(t, 1.0, where=mask)
+            np.multiply(t, dx, out=w)
+            np.subtract(ex, w, out=ex)
+            np.multiply(t, dy, out=w)
+            np.subtract(ey, w, out=ey)
+            np.multiply(ex, ex, out=w)
+            np.multiply(ey, ey, out=ex)
+            np.add(w, ex, out=w)
+            best_k = int(w.argmin())
+            best_d2 = float(w[best_k])
+            if best_d2 < math.inf:  # else (NaN or all infinite) the loop decides, as before
+                best_t = float(t[best_k])
+                on_edge = (best_k == 0 and best_t == 0.0) or (best_k == m - 1 and best_t == 1.0)
+                return (first + best_k) % n, best_t, best_d2, on_edge
         best_d2 = math.inf
         best_t = 0.0
         best_k = 0
@@ -250,10 +297,8 @@ def nearest_point(
     if used_global:
         k, t, d2 = path.project(px, py, path._all)
         idx = k
-    a = path.seg_start[idx]
-    dvec = path.seg_dir[idx]
-    qx = a[0] + t * dvec[0]
-    qy = a[1] + t * dvec[1]
+    qx = path._ax[idx] + t * path._dx[idx]  # Python floats: the same values as seg_start/seg_dir
+    qy = path._ay[idx] + t * path._dy[idx]
     vx, vy = path.point_velocity(idx, t)
     return NearestPoint(idx, t, qx, qy, vx, vy, math.sqrt(d2), (idx + t) / n, used_global)
 
@@ -446,6 +491,14 @@ class HybridController:
         self._tau_s = np.array(p.friction_static)
         self._gamma = np.array(p.friction_viscous)
         self._window = int(p.search_window)
+        self._gains = tuple(tuple(float(v) for v in g) for g in (p.K_n, p.K_nd, p.K_t, p.K_d))
+        self._friction = (tuple(float(v) for v in p.friction_static), tuple(float(v) for v in p.friction_viscous))
+        # the analytic model's constants for the scalar hot path (None for any other model)
+        if type(model) is TwoLinkModel:
+            mp = model.params
+            self._two_link = (mp.L1, mp.L2, model._g1, model._g2, model._beta)
+        else:
+            self._two_link = None
 
     def initial_state(self) -> HybridState:
         """A fresh state (no previous nearest point)."""
@@ -511,14 +564,55 @@ class HybridController:
             the search follows the previous nearest point with a global fallback
             (pure path following).
         """
+        if tau_assist is not None:
+            tau_assist = (float(tau_assist[0]), float(tau_assist[1]))
+        t0, t1, fnx, fny, ftx, fty, fdx, fdy, s, near, qx, qy, vqx, vqy = self.update_scalars(
+            state, q, qd, path_offset[0], path_offset[1], velocity_offset[0], velocity_offset[1], qdd, tau_assist,
+            search_center,
+        )
+        near = NearestPoint(near.index, near.t, qx, qy, vqx, vqy, s, near.parameter, near.used_global)
+        return HybridOutput(np.array([t0, t1]), np.array([fnx, fny]), np.array([ftx, fty]), np.array([fdx, fdy]),
+                            s, near)
+
+    def update_scalars(
+        self,
+        state: HybridState,
+        q: np.ndarray,
+        qd: np.ndarray,
+        ox: float,
+        oy: float,
+        vox: float,
+        voy: float,
+        qdd: np.ndarray | None,
+        tau_assist: tuple[float, float] | None,
+        search_center: int | None,
+    ) -> tuple:
+        """:meth:`update` in scalars, without building the output arrays (the 800 Hz hot path).
+
+        ``ox, oy`` [m] and ``vox, voy`` [m/s] are the path and velocity
+        offsets, ``tau_assist`` is ``(hip, knee)`` [N.m] as Python floats or
+        None. Returns ``(tau_hip, tau_knee, F_n_x, F_n_y, F_t_x, F_t_y, F_d_x,
+        F_d_y, s, nearest, qx, qy, vqx, vqy)`` with ``nearest`` the unshifted
+        :class:`NearestPoint` and ``(qx, qy)``, ``(vqx, vqy)`` the shifted Q and V_Q.
+        """
         p = self.params
         model = self.model
-        pos = model.ankle_position(q)
-        (j00, j01), (j10, j11) = model.ankle_jacobian(q).tolist()
         qd0, qd1 = float(qd[0]), float(qd[1])
-        px, py = float(pos[0]), float(pos[1])
+        two_link = self._two_link
+        if two_link is not None:
+            # TwoLinkModel.ankle_position / ankle_jacobian / gravity / coriolis written out
+            # in Python floats: the same expressions, so the same IEEE results
+            L1, L2, g1c, g2c, beta = two_link
+            q0, q1 = float(q[0]), float(q[1])
+            t2 = q0 - q1
+            c1, s1, c2, s2 = math.cos(q0), math.sin(q0), math.cos(t2), math.sin(t2)
+            px, py = L1 * s1 + L2 * s2, -L1 * c1 - L2 * c2
+            j00, j01, j10, j11 = L1 * c1 + L2 * c2, -L2 * c2, L1 * s1 + L2 * s2, -L2 * s2
+        else:
+            pos = model.ankle_position(q)
+            (j00, j01), (j10, j11) = model.ankle_jacobian(q).tolist()
+            px, py = float(pos[0]), float(pos[1])
         vx, vy = j00 * qd0 + j01 * qd1, j10 * qd0 + j11 * qd1  # ankle velocity J qd
-        ox, oy = path_offset
         if search_center is None:
             near = nearest_point(self.path, px - ox, py - oy, state.nearest_index, self._window, p.fallback_distance)
         else:
@@ -526,9 +620,9 @@ class HybridController:
                                  global_fallback=False)
         state.nearest_index = near.index
         qx, qy = near.x + ox, near.y + oy
-        vqx, vqy = near.vx + velocity_offset[0], near.vy + velocity_offset[1]
+        vqx, vqy = near.vx + vox, near.vy + voy
         s = near.distance
-        kn, knd, kt, kd = p.K_n, p.K_nd, p.K_t, p.K_d
+        kn, knd, kt, kd = self._gains  # p.K_n, p.K_nd, p.K_t, p.K_d as Python floats (same values)
         if s > 0.0:
             nx, ny = (qx - px) / s, (qy - py) / s
         else:
@@ -553,11 +647,18 @@ class HybridController:
         t1 = j01 * fx + j11 * fy
         # Yang 2024, eq. 17 (weighted terms)
         if p.gravity_compensation:
-            g0, g1 = model.gravity(q).tolist()
+            if two_link is not None:
+                g0, g1 = g1c * s1 + g2c * s2, -g2c * s2  # TwoLinkModel.gravity (sin(q0 - q1) = s2)
+            else:
+                g0, g1 = model.gravity(q).tolist()
             t0 += p.gravity_compensation * g0
             t1 += p.gravity_compensation * g1
         if p.coriolis_compensation:
-            (c00, c01), (c10, c11) = model.coriolis(q, qd).tolist()
+            if two_link is not None:
+                sb = beta * math.sin(q1)  # TwoLinkModel.coriolis
+                c00, c01, c10, c11 = -sb * qd1, -sb * (qd0 - qd1), sb * qd0, 0.0
+            else:
+                (c00, c01), (c10, c11) = model.coriolis(q, qd).tolist()
             t0 += p.coriolis_compensation * (c00 * qd0 + c01 * qd1)
             t1 += p.coriolis_compensation * (c10 * qd0 + c11 * qd1)
         if p.inertia_compensation and qdd is not None:
@@ -566,7 +667,7 @@ class HybridController:
             t1 += p.inertia_compensation * float(mq[1])
         # Yang 2024, eq. 18
         band = p.friction_velocity_band
-        ts, gam = p.friction_static, p.friction_viscous
+        ts, gam = self._friction  # p.friction_static, p.friction_viscous as Python floats
         if band == 0.0:
             s0_, s1_ = (qd0 > 0.0) - (qd0 < 0.0), (qd1 > 0.0) - (qd1 < 0.0)
         else:
@@ -574,8 +675,6 @@ class HybridController:
         t0 += ts[0] * s0_ + gam[0] * qd0
         t1 += ts[1] * s1_ + gam[1] * qd1
         if tau_assist is not None:
-            t0 += float(tau_assist[0])  # Yang 2024, eq. 19
-            t1 += float(tau_assist[1])
-        tau = np.array([t0, t1])
-        near = NearestPoint(near.index, near.t, qx, qy, vqx, vqy, s, near.parameter, near.used_global)
-        return HybridOutput(tau, np.array([fnx, fny]), np.array([ftx, fty]), np.array([fdx, fdy]), s, near)
+            t0 += tau_assist[0]  # Yang 2024, eq. 19
+            t1 += tau_assist[1]
+        return t0, t1, fnx, fny, ftx, fty, fdx, fdy, s, near, qx, qy, vqx, vqy

@@ -308,16 +308,14 @@ class HybridController(Component):
             d = nearest_point(self._path, des_x, des_y, self._desired_index, self._window, self._fallback)
             self._desired_index = d.index
             self._last_des = (des_x, des_y, d)
-        offset = (des_x - d.x, des_y - d.y)
-        v_offset = (des_vx - d.vx, des_vy - d.vy)
         center = d.index if self._trajectory_window else None
-        res = self._core.update(self._state, q, qd, offset, v_offset, None, tau_a, center)
-        y[0], y[1] = float(res.tau[0]), float(res.tau[1])
-        y[2], y[3] = float(res.F_n[0]), float(res.F_n[1])
-        y[4], y[5] = float(res.F_t[0]), float(res.F_t[1])
-        y[6] = res.s
-        y[7] = res.nearest.parameter
-        y[8] = res.nearest.index
+        # the core's update without its output arrays (same numbers)
+        res = self._core.update_scalars(self._state, q, qd, des_x - d.x, des_y - d.y, des_vx - d.vx, des_vy - d.vy,
+                                        None, (float(tau_a[0]), float(tau_a[1])), center)
+        y[0], y[1], y[2], y[3], y[4], y[5] = res[:6]
+        y[6] = res[8]
+        y[7] = res[9].parameter
+        y[8] = res[9].index
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()
@@ -708,19 +706,24 @@ class DMPGaitGenerator(Component):
             raise _core_error(self, exc) from exc
         self._state = self._dmp.initial_state(p["phase0"], float(self.u[0]), gait.derivative)
         self._kappa = float(p["kappa"])
+        self._links = (self._model.params.L1, self._model.params.L2)
         self._write()
 
     def _write(self) -> None:
         y, st, dmp = self.y, self._state, self._dmp
         q = st.q
         qd = st.z / self._kappa
-        qdd = dmp.acceleration(st)
-        y[0], y[1] = float(q[0]), float(q[1])
-        y[2], y[3] = float(qd[0]), float(qd[1])
-        y[4], y[5] = float(qdd[0]), float(qdd[1])
-        pos = self._model.ankle_position(q)
-        vel = self._model.ankle_jacobian(q) @ qd
-        y[6], y[7], y[8], y[9] = float(pos[0]), float(pos[1]), float(vel[0]), float(vel[1])
+        y[0], y[1] = q0, q1 = q.tolist()
+        y[2], y[3] = qd.tolist()
+        y[4], y[5] = dmp.acceleration_floats(st)
+        # TwoLinkModel.ankle_position in Python floats (the same expressions); the Jacobian
+        # product stays a numpy matmul (BLAS may fuse its multiply-adds)
+        L1, L2 = self._links
+        t2 = q0 - q1
+        c1, s1, c2, s2 = math.cos(q0), math.sin(q0), math.cos(t2), math.sin(t2)
+        y[6], y[7] = L1 * s1 + L2 * s2, -L1 * c1 - L2 * c2
+        jac = np.array([[L1 * c1 + L2 * c2, -L2 * c2], [L1 * s1 + L2 * s2, -L2 * s2]])  # TwoLinkModel.ankle_jacobian
+        y[8], y[9] = (jac @ qd).tolist()
         y[10] = st.phi
         y[11] = st.r
 

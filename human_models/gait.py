@@ -44,6 +44,11 @@ _D2R = math.pi / 180.0
 _HIP = (HIP_COEFFICIENTS[0] * _D2R, tuple(a * _D2R for a in HIP_COEFFICIENTS[1]), tuple(b * _D2R for b in HIP_COEFFICIENTS[2]))
 _KNEE = (KNEE_COEFFICIENTS[0] * _D2R, tuple(a * _D2R for a in KNEE_COEFFICIENTS[1]), tuple(b * _D2R for b in KNEE_COEFFICIENTS[2]))
 _TWO_PI = 2.0 * math.pi
+# per harmonic k + 1: (m = 2 pi (k + 1), m^2, hip a, b, knee a, b), the constants of reference_gait's loop
+_TERMS = tuple(
+    (_TWO_PI * (k + 1), (_TWO_PI * (k + 1)) * (_TWO_PI * (k + 1)), _HIP[1][k], _HIP[2][k], _KNEE[1][k], _KNEE[2][k])
+    for k in range(6)
+)
 
 
 def reference_gait(s: float) -> tuple[float, float, float, float, float, float]:
@@ -58,15 +63,10 @@ def reference_gait(s: float) -> tuple[float, float, float, float, float, float]:
     w = _TWO_PI * s
     c1, s1 = math.cos(w), math.sin(w)
     ck, sk = 1.0, 0.0
-    h0, ha, hb = _HIP
-    k0, ka, kb = _KNEE
-    qh, qk = h0, k0
+    qh, qk = _HIP[0], _KNEE[0]
     dh = dk = ddh = ddk = 0.0
-    for k in range(6):
+    for m, m2, ah, bh, ak, bk in _TERMS:
         ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1  # cos, sin of (k+1) w by rotation
-        m = _TWO_PI * (k + 1)
-        m2 = m * m
-        ah, bh, ak, bk = ha[k], hb[k], ka[k], kb[k]
         qh += ah * ck + bh * sk
         qk += ak * ck + bk * sk
         dh += m * (bh * ck - ah * sk)

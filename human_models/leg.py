@@ -246,6 +246,16 @@ class HumanLegModel:
         self._vmax = [m.max_velocity for m in self.muscles]
         self._l0 = [m.optimal_length + m.slack_length + m.length_offset() for m in self.muscles]
         self._atts = [_Attachment(i, a) for i, m in enumerate(self.muscles) for a in m.attachments if a.joint != "ankle"]
+        # the attachments flattened for _geometry (in their order), with its constant products formed
+        # once in the same order of operations as there (left to right): the same numbers
+        self._geo = tuple(
+            (a.muscle, a.knee, True, a.scale, a.phi_max, a.r_max, a.direction * a.rho * (a.r_max / a.scale),
+             a.sin_ref, a.direction, -a.rho * a.direction)
+            if a.cosine else
+            (a.muscle, a.knee, False, 0.0, a.phi_ref, 0.0, a.direction * a.rho * a.r_max, 0.0,
+             a.direction * a.r_max, -a.rho * a.direction * a.r_max)
+            for a in self._atts
+        )
         self._upper = [max(imp.drive_ceiling - MIN_ACTIVATION, 0.0)] * n  # on top of the pre-activation
         self._lower = [0.0] * n  # voluntary part; the excitation floor 0.01 is applied after
         spastic = set(imp.spastic_muscles)
@@ -360,28 +370,28 @@ class HumanLegModel:
         """MTU lengths, signed moment arms and length rates dl/dq at (q_hip, q_knee)."""
         length = self._len
         arm_h, arm_k, rate_h, rate_k = self._arm_h, self._arm_k, self._rate_h, self._rate_k
-        for i in range(self.n):
-            length[i] = self._l0[i]
-            arm_h[i] = arm_k[i] = 0.0
         phi_h = math.pi - q_hip
         phi_k = math.pi - q_knee
-        for a in self._atts:
-            phi = phi_k if a.knee else phi_h
-            if a.cosine:
-                arg = a.scale * (phi - a.phi_max)
-                r = a.r_max * math.cos(arg)  # Song & Geyer 2015
-                dl = a.direction * a.rho * (a.r_max / a.scale) * (math.sin(arg) - a.sin_ref)
+        length[:] = self._l0
+        arm_h[:] = arm_k[:] = [0.0] * self.n
+        cos, sin = math.cos, math.sin
+        for i, knee, cosine, scale, phi0, r_max, c_dl, sin_ref, c_arm, c_rate in self._geo:
+            phi = phi_k if knee else phi_h
+            if cosine:
+                arg = scale * (phi - phi0)
+                r = r_max * cos(arg)  # Song & Geyer 2015
+                length[i] += c_dl * (sin(arg) - sin_ref)
+                arm = c_arm * r
+                rate = c_rate * r
             else:
-                r = a.r_max
-                dl = a.direction * a.rho * r * (phi - a.phi_ref)  # Geyer & Herr 2010
-            i = a.muscle
-            length[i] += dl
-            if a.knee:
-                arm_k[i] = a.direction * r
-                rate_k[i] = -a.rho * a.direction * r  # dl/dq_knee
+                length[i] += c_dl * (phi - phi0)  # Geyer & Herr 2010 (constant arm: c_arm, c_rate)
+                arm, rate = c_arm, c_rate
+            if knee:
+                arm_k[i] = arm
+                rate_k[i] = rate  # dl/dq_knee
             else:
-                arm_h[i] = a.direction * r
-                rate_h[i] = -a.rho * a.direction * r
+                arm_h[i] = arm
+                rate_h[i] = rate
 
     def _torques(self, q_hip: float, q_knee: float) -> None:
         imp = self.p.impairments
