@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import warnings
 import time as _time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -102,7 +103,10 @@ def _paired(summary: dict[str, dict[str, dict]]) -> dict[str, dict[str, float]]:
             if np.allclose(va, vb):
                 p = 1.0
             else:
-                p = float(ttest_rel(va, vb).pvalue)
+                with warnings.catch_warnings():
+                    # near-identical pairs: scipy warns about precision loss; the p value still stands
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    p = float(ttest_rel(va, vb).pvalue)
             out.setdefault(f"{a} vs {b}", {})[k] = p
     return out
 
