@@ -9,7 +9,8 @@ Measures, each against its baseline in the same run:
   each component's step;
 * sweep throughput (runs per minute, 4 s runs of the same scenario) with 1
   and 2 local workers and with a local Dask cluster of 1 and 2 workers
-  (target: 2 workers >= 1.8 x 1); measure it on an otherwise idle machine.
+  (target: 2 workers >= 1.8 x 1), on started and warmed-up workers;
+  measure it on an otherwise idle machine.
 
 Run: ``.venv/bin/python benchmarks/bench_obstacle.py [--quick] [--repeat N] [--native-only]``.
 ``--repeat N`` keeps the best of N runs of each path (the machine is shared:
@@ -55,16 +56,19 @@ def run_rtf(fmu: bool, stop: float) -> tuple[float, dict[str, float], int]:
 
 
 def sweep_throughput(executor: str, workers: int, runs: int) -> float:
+    """Runs per minute on a started, warmed-up executor (worker start-up is not part of throughput)."""
     from cosim.sweep import run_sweep
+    from cosim.sweep.runner import make_executor
 
     # the obstacle scenario's HTDA variant, 4 s per run, differing in the walking speed
     plan = [
         {"scenario.stop_time": 4.0, "components.plant.parameters.walking_speed": 0.45 + 0.01 * i}
         for i in range(runs)
     ]
-    with tempfile.TemporaryDirectory() as tmp:
+    with make_executor(executor, workers) as ex, tempfile.TemporaryDirectory() as tmp:
+        ex.warm_up()
         t0 = time.perf_counter()
-        res = run_sweep(SWEEP_SCENARIO, plan, Path(tmp), executor=executor, workers=workers, variant="htda")
+        res = run_sweep(SWEEP_SCENARIO, plan, Path(tmp), executor=ex, variant="htda")
         wall = time.perf_counter() - t0
     assert res.complete
     return runs / wall * 60.0

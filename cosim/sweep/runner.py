@@ -80,17 +80,62 @@ def single_threaded_workers():
             os.environ.pop(k, None)
 
 
-class LocalExecutor:
+def warm(_: int = 0) -> int:
+    """Worker warm-up job: import what every run needs (the heavy modules)."""
+    import exudyn  # noqa: F401
+    import pinocchio  # noqa: F401
+
+    from ..scenario import runner  # noqa: F401
+    from fmus import assistance, human_leg, interaction, plant  # noqa: F401
+
+    return os.getpid()
+
+
+class _Executor:
+    """Start/close around runs; a started executor can serve several sweeps (``with`` block)."""
+
+    workers: int
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def warm_up(self) -> None:
+        """Start every worker and import the heavy modules there (for timing runs alone)."""
+        self._map_warm()
+
+
+class LocalExecutor(_Executor):
     """Local processes (spawned, so no state of the parent leaks into workers)."""
 
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
+        self._pool = None
+
+    def start(self) -> None:
+        if self._pool is None:
+            with single_threaded_workers():
+                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
+                # start every worker now, while the thread variables are set
+                list(self._pool.map(_noop, range(self.workers)))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def _map_warm(self) -> None:
+        self.start()
+        list(self._pool.map(warm, range(self.workers)))
 
     def run(self, fn: Callable[[dict], dict], jobs: list[dict]) -> Iterator[tuple[dict, dict | None, str]]:
-        with single_threaded_workers():
-            pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
-            futures = {pool.submit(fn, j): j for j in jobs}  # the workers start here, with the variables set
-        with pool:
+        own = self._pool is None
+        self.start()
+        try:
+            futures = {self._pool.submit(fn, j): j for j in jobs}
             for fut in as_completed(futures):
                 job = futures[fut]
                 try:
@@ -99,28 +144,60 @@ class LocalExecutor:
                     yield job, None, f"worker died: {exc}"
                 except Exception as exc:  # an exception inside the worker, not a dead worker
                     yield job, None, f"{type(exc).__name__}: {exc}"
+        finally:
+            if own or _broken(self._pool):
+                self.close()
 
 
-class DaskExecutor:
+def _noop(_: int) -> None:
+    return None
+
+
+def _broken(pool) -> bool:
+    return bool(getattr(pool, "_broken", False))
+
+
+class DaskExecutor(_Executor):
     """Dask distributed: a scheduler address, or a local cluster when none is given."""
 
     def __init__(self, address: str | None = None, workers: int | None = None):
         self.address = address
         self.workers = workers or os.cpu_count() or 1
+        self._client = self._cluster = None
 
-    def run(self, fn, jobs):
+    def start(self) -> None:
+        if self._client is not None:
+            return
         try:
-            from distributed import Client, LocalCluster, as_completed as d_completed
+            from distributed import Client, LocalCluster
         except ImportError as exc:
             raise ScenarioError("executor dask: the 'distributed' package is not installed (pip install 'dask[distributed]')") from exc
-        cluster = None
         if self.address:
-            client = Client(self.address, timeout="10s")
+            self._client = Client(self.address, timeout="10s")
         else:
             with single_threaded_workers():
-                cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None)
-            client = Client(cluster)
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            self._client = Client(self._cluster)
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def _map_warm(self) -> None:
+        self.start()
+        self._client.run(warm)  # once on every worker
+
+    def run(self, fn, jobs):
+        from distributed import as_completed as d_completed
+
+        own = self._client is None
+        self.start()
         try:
+            client = self._client
             futures = {client.submit(fn, j, pure=False, key=f"cosim-run-{j['index']}-{os.getpid()}-{_time.time_ns()}"): j for j in jobs}
             for fut in d_completed(list(futures)):
                 job = futures[fut]
@@ -129,12 +206,14 @@ class DaskExecutor:
                 except Exception as exc:
                     yield job, None, f"{type(exc).__name__}: {exc}"
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            if own:
+                self.close()
 
 
-def make_executor(spec: str | None, workers: int | None = None):
+def make_executor(spec, workers: int | None = None):
+    """An executor by name (``local``, ``dask``, ``dask://HOST:PORT``), or the executor given."""
+    if isinstance(spec, _Executor):
+        return spec
     spec = spec or "local"
     if spec == "local":
         return LocalExecutor(workers)
@@ -176,7 +255,7 @@ def run_sweep(
     scenario: str | Path,
     plan: list[dict],
     out_dir: str | Path,
-    executor: str | None = None,
+    executor: "str | _Executor | None" = None,
     workers: int | None = None,
     fmu: bool = False,
     progress: Callable[[int, int], None] | None = None,
