@@ -74,6 +74,11 @@ def main() -> None:
     cases = [
         ("HumanLeg component, normal gait", lambda: bench_component(HumanLeg, {}, [""]), TARGET_US),
         ("HumanLeg component, obstacle intention", lambda: bench_component(HumanLeg, {"intention_kind": 1}, [""]), TARGET_US),
+        (
+            "HumanLeg component, step length +0.10 m",
+            lambda: bench_component(HumanLeg, {"intention_kind": 2, "step_length_change": 0.1}, [""]),
+            TARGET_US,
+        ),
         ("HumanLeg component, stroke preset SS#1", lambda: bench_component(HumanLeg, {"subject": 4, "side": 0}, [""]), TARGET_US),
         ("HumanLeg component, tremor on", lambda: bench_component(HumanLeg, {"tremor_amplitude": 0.1}, [""]), TARGET_US),
         ("HumanLegModel core, normal gait", lambda: bench_core(), TARGET_US),

@@ -34,9 +34,16 @@ velocities and accelerations, and the ankle position in the hip frame H
 The whole modified stride is checked at construction: an ankle point beyond
 reach (|D| > L1 + L2) or needing knee flexion beyond ``KNEE_FLEXION_LIMIT``
 raises :class:`UnreachableAnkleError`. Velocities and accelerations are the
-analytic derivatives for the normal gait and central differences
-(h = 0.5 ms) of the angle function while a modification or a start/stop
-blend acts (the analytic path elsewhere).
+exact time derivatives of the angle function, evaluated once per call by the
+chain rule: the Fourier series' phase derivatives times 1/T, 1/T^2; the
+forward kinematics of the reference ankle differentiated twice; the bump
+(B' = -6u(1 - u^2)^2, B'' = (1 - u^2)(30u^2 - 6)) or the polar stretch with
+its smoothstep weight; the two-link inverse kinematics differentiated through
+the Jacobian, J q' = p', J q'' = p'' - J' q' (det J = L1 L2 sin q_knee, never
+0 on a reachable, flexed-knee path); and the product rule through the
+start/stop blend. Where a piecewise part switches (a hard start/stop with
+transition_time = 0, the bump's peak, where B'' jumps between the two
+half-widths) the derivatives are those of the branch holding at t.
 """
 
 from __future__ import annotations
@@ -63,7 +70,6 @@ __all__ = [
 NORMAL, OBSTACLE, STEP_LENGTH = 0, 1, 2
 INTENTION_KINDS = {NORMAL: "normal gait", OBSTACLE: "step over an obstacle", STEP_LENGTH: "step length change"}
 KNEE_FLEXION_LIMIT = math.radians(140.0)  # anatomical knee flexion range (Kapandji), [rad]
-_FD_STEP = 5e-4  # [s]
 _NEVER = 1e9  # [s]
 
 
@@ -191,6 +197,16 @@ def _bump(u: float) -> float:
         return 0.0
     w = 1.0 - u * u
     return w * w * w
+
+
+def _smoothstep_rates(x: float) -> tuple[float, float, float]:
+    # smoothstep (neural.smoothstep, the same expression) and its derivatives 30 x^2 (1 - x)^2, 60 x (1 - x)(1 - 2 x); clamped outside [0, 1]
+    if x <= 0.0:
+        return 0.0, 0.0, 0.0
+    if x >= 1.0:
+        return 1.0, 0.0, 0.0
+    v = 1.0 - x
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0), 30.0 * x * x * v * v, 60.0 * x * v * (1.0 - 2.0 * x)
 
 
 class Intention:
@@ -331,51 +347,137 @@ class Intention:
             return 1.0 if p.walk_start <= t < p.walk_stop else 0.0
         return smoothstep((t - p.walk_start) / p.transition_time) - smoothstep((t - p.walk_stop) / p.transition_time)
 
-    def _unmodified_at(self, t: float) -> bool:
-        """True when no modification acts within +-h of ``t`` (then the analytic path is exact)."""
+    def _gait_weight_rates(self, t: float) -> tuple[float, float, float]:
+        """The gait weight g of :meth:`_gait_weight` (the same number) and dg/dt [1/s], d2g/dt2 [1/s2]."""
         p = self.p
-        if p.kind == NORMAL:
-            return True
-        h = _FD_STEP
-        if p.kind == STEP_LENGTH:
-            return self._weight(t - h, 0.0) == 0.0 and self._weight(t + h, 0.0) == 0.0
-        for tt in (t - h, t + h):
-            cycles = (tt - p.walk_start) * self._inv_t + p.phase_offset
-            s = cycles - math.floor(cycles)
-            if s >= TOE_OFF_PHASE and self._weight(tt, tt - s * p.stride_period) != 0.0:
-                return False
-        return True
+        tr = p.transition_time
+        if tr == 0.0:  # a switch: one-sided derivatives are zero
+            return (1.0 if p.walk_start <= t < p.walk_stop else 0.0), 0.0, 0.0
+        xs, xe = (t - p.walk_start) / tr, (t - p.walk_stop) / tr
+        ss, ds, dds = _smoothstep_rates(xs)
+        se, de, dde = _smoothstep_rates(xe)
+        g = ss - se  # = _gait_weight(t): the same expression as neural.smoothstep
+        inv = 1.0 / tr
+        return g, (ds - de) * inv, (dds - dde) * (inv * inv)
 
     def evaluate(self, t: float) -> tuple[float, float, float, float, float, float]:
-        """Intended (q_hip, q_knee [rad], qd_hip, qd_knee [rad/s], qdd_hip, qdd_knee [rad/s2]) at ``t`` [s]."""
+        """Intended (q_hip, q_knee [rad], qd_hip, qd_knee [rad/s], qdd_hip, qdd_knee [rad/s2]) at ``t`` [s].
+
+        The angles are those of :meth:`angles` (the same numbers); the
+        velocities and accelerations are their exact time derivatives: the
+        chain rule through the Fourier series, the forward kinematics, the
+        obstacle bump or the polar stretch (with its smoothstep weight), the
+        two-link inverse kinematics and the start/stop blend. Where a
+        piecewise definition switches (walk start/stop with
+        ``transition_time`` = 0, the obstacle bump's peak, where its second
+        derivative jumps) they are the one-sided derivatives of the branch
+        that holds at ``t``.
+        """
         p = self.p
-        g = self._gait_weight(t)
-        # with transition_time = 0 walking starts and stops as a switch: the
-        # derivatives are one-sided (the gait's, or zero), never a difference
-        # across the switch
-        hard = p.transition_time == 0.0
-        if g == 0.0 and (hard or (self._gait_weight(t - _FD_STEP) == 0.0 and self._gait_weight(t + _FD_STEP) == 0.0)):
+        g, gd, gdd = self._gait_weight_rates(t)
+        if g == 0.0:  # standing (g = 0 only where the blend and its derivatives vanish)
             return p.stand_hip, p.stand_knee, 0.0, 0.0, 0.0, 0.0
-        if g == 1.0 and self._unmodified_at(t) and (hard or (self._gait_weight(t - _FD_STEP) == 1.0 and (
-            self._gait_weight(t + _FD_STEP) == 1.0
-        ))):
-            cycles = (t - p.walk_start) * self._inv_t + p.phase_offset
-            s = cycles - math.floor(cycles)
-            qh, qk, dh, dk, ddh, ddk = reference_gait(s)
-            w, w2 = self._inv_t, self._inv_t * self._inv_t
-            return qh, qk, dh * w, dk * w, ddh * w2, ddk * w2
-        h = _FD_STEP
-        qh0, qk0 = self.angles(t)
-        qh1, qk1 = self.angles(t + h)
-        qhm, qkm = self.angles(t - h)
-        return (
-            qh0,
-            qk0,
-            (qh1 - qhm) / (2 * h),
-            (qk1 - qkm) / (2 * h),
-            (qh1 - 2 * qh0 + qhm) / (h * h),
-            (qk1 - 2 * qk0 + qkm) / (h * h),
-        )
+        w = self._inv_t
+        w2 = w * w
+        cycles = (t - p.walk_start) * w + p.phase_offset
+        s = cycles - math.floor(cycles)
+        r = reference_gait(s)
+        kind = p.kind
+        if kind == NORMAL or (kind == OBSTACLE and s < TOE_OFF_PHASE):
+            qh, qk, dh, dk, ddh, ddk = r[0], r[1], r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
+        else:
+            if kind == OBSTACLE:
+                weight = self._weight(t, t - s * p.stride_period)
+                weight_d = weight_dd = 0.0  # constant over a stride
+            else:
+                xi, xo = (t - p.modification_start) * w, (t - p.modification_stop) * w
+                si, di, ddi = _smoothstep_rates(xi)
+                so, do, ddo = _smoothstep_rates(xo)
+                weight = si - so  # = self._weight(t, .), the same numbers
+                weight_d, weight_dd = (di - do) * w, (ddi - ddo) * w2
+            if weight == 0.0:
+                qh, qk, dh, dk, ddh, ddk = r[0], r[1], r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
+            else:
+                qh, qk, dh, dk, ddh, ddk = self._modified_rates(s, r, weight, weight_d, weight_dd)
+        if g < 1.0:  # start/stop blend q = q_stand + g (q_gait - q_stand), product rule
+            eh, ek = qh - p.stand_hip, qk - p.stand_knee
+            ddh = gdd * eh + 2.0 * gd * dh + g * ddh
+            ddk = gdd * ek + 2.0 * gd * dk + g * ddk
+            dh = gd * eh + g * dh
+            dk = gd * ek + g * dk
+            qh = p.stand_hip + g * eh
+            qk = p.stand_knee + g * ek
+        return qh, qk, dh, dk, ddh, ddk
+
+    def _modified_rates(
+        self, s: float, r: tuple, weight: float, weight_d: float, weight_dd: float
+    ) -> tuple[float, float, float, float, float, float]:
+        """:meth:`_modified` (the same numbers) and the time derivatives of the modified angles.
+
+        ``r`` is ``reference_gait(s)``; ``weight`` the modification weight at
+        this time [1] with its time derivatives [1/s], [1/s2] (step length).
+        """
+        l1, l2 = self._l1, self._l2
+        w = self._inv_t
+        w2 = w * w
+        qh, qk = r[0], r[1]
+        dh, dk, ddh, ddk = r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
+        # reference ankle path and its time derivatives: forward kinematics
+        # (ankle_position) differentiated twice
+        a = qh - qk
+        sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
+        x = l1 * sh + l2 * sa
+        y = -l1 * ch - l2 * ca
+        da, dda = dh - dk, ddh - ddk
+        xd = l1 * ch * dh + l2 * ca * da
+        yd = l1 * sh * dh + l2 * sa * da
+        xdd = l1 * (ch * ddh - sh * dh * dh) + l2 * (ca * dda - sa * da * da)
+        ydd = l1 * (sh * ddh + ch * dh * dh) + l2 * (sa * dda + ca * da * da)
+        if self.p.kind == OBSTACLE:
+            sp = self._peak_phase
+            span = (sp - TOE_OFF_PHASE) if s < sp else (1.0 - sp)
+            u = (s - sp) / span
+            amp = weight * (self.p.obstacle_height + self.p.clearance)
+            y += amp * _bump(u)
+            if -1.0 < u < 1.0:  # dB/du, d2B/du2 of (1 - u^2)^3, u' = w/span
+                v = 1.0 - u * u
+                ud = w / span
+                yd += amp * (-6.0 * u * v * v) * ud
+                ydd += amp * (v * (30.0 * u * u - 6.0)) * (ud * ud)
+        else:
+            d, al = math.hypot(x, y), math.atan2(x, -y)
+            # polar rates: d' = (x x' + y y')/d, alpha' = (x y' - y x')/d^2
+            dd = (x * xd + y * yd) / d
+            ald = (x * yd - y * xd) / (d * d)
+            ddd = (xd * xd + yd * yd + x * xdd + y * ydd - dd * dd) / d
+            aldd = (x * ydd - y * xdd) / (d * d) - 2.0 * ald * dd / d
+            kappa = self._stretch - 1.0
+            off = al - self._alpha_mid
+            b = al + weight * kappa * off
+            bd = ald + kappa * (weight_d * off + weight * ald)
+            bdd = aldd + kappa * (weight_dd * off + 2.0 * weight_d * ald + weight * aldd)
+            sb, cb = math.sin(b), math.cos(b)
+            x, y = d * sb, -d * cb
+            xd = dd * sb + d * cb * bd
+            yd = -dd * cb + d * sb * bd
+            xdd = ddd * sb + 2.0 * dd * cb * bd - d * sb * bd * bd + d * cb * bdd
+            ydd = -ddd * cb + 2.0 * dd * sb * bd + d * cb * bd * bd + d * sb * bdd
+        qh, qk = inverse_kinematics(x, y, l1, l2)
+        # inverse kinematics differentiated: J q' = p', J q'' = p'' - (J' q'),
+        # J the forward-kinematics Jacobian at the solution, det J = l1 l2 sin(q_knee)
+        a = qh - qk
+        sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
+        j11, j12 = l1 * ch + l2 * ca, -l2 * ca
+        j21, j22 = l1 * sh + l2 * sa, -l2 * sa
+        inv_det = 1.0 / (j11 * j22 - j12 * j21)
+        dh = (j22 * xd - j12 * yd) * inv_det
+        dk = (j11 * yd - j21 * xd) * inv_det
+        da = dh - dk
+        bx = xdd + l1 * sh * dh * dh + l2 * sa * da * da
+        by = ydd - l1 * ch * dh * dh - l2 * ca * da * da
+        ddh = (j22 * bx - j12 * by) * inv_det
+        ddk = (j11 * by - j21 * bx) * inv_det
+        return qh, qk, dh, dk, ddh, ddk
 
     def ankle(self, q_hip: float, q_knee: float) -> tuple[float, float]:
         """Ankle (x, y) in H [m] for the given angles and this leg's lengths."""

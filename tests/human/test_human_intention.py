@@ -173,3 +173,61 @@ def test_hard_walk_start_has_the_gait_velocity_not_a_spike():
     qh, qk, dh, dk, _, _ = it.evaluate(0.0)
     _, _, gh, gk, _, _ = reference_gait(0.0)
     np.testing.assert_allclose([dh, dk], [gh / p.stride_period, gk / p.stride_period], rtol=1e-12)
+
+
+def _kink_times(intention, t0, t1):
+    """Times in [t0, t1] where a piecewise part of the intention joins (C2 there, the third derivative jumps)."""
+    p = intention.p
+    period = p.stride_period
+    kinks = [p.walk_start, p.walk_start + p.transition_time, p.walk_stop, p.walk_stop + p.transition_time]
+    kinks += [p.modification_start, p.modification_start + period, p.modification_stop, p.modification_stop + period]
+    if p.kind == OBSTACLE:
+        for k in range(int(t0 / period) - 1, int(t1 / period) + 2):
+            base = p.walk_start + (k - p.phase_offset) * period
+            kinks += [base, base + TOE_OFF_PHASE * period, base + intention._peak_phase * period]
+    return np.array(kinks)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"kind": OBSTACLE},
+        {"kind": OBSTACLE, "obstacle_height": 0.25, "obstacle_x": 0.0, "phase_offset": 0.5},
+        {"kind": OBSTACLE, "walk_start": 0.5, "walk_stop": 5.0},  # the start/stop blend over raised swings
+        {"kind": STEP_LENGTH, "step_length_change": 0.10, "modification_start": 1.0, "modification_stop": 4.5},
+        {"kind": STEP_LENGTH, "step_length_change": -0.10, "modification_start": 1.0, "modification_stop": 4.5},
+    ],
+)
+def test_analytic_derivatives_of_modified_strides_equal_fine_central_differences(kwargs):
+    """evaluate()'s exact velocities and accelerations against fine central differences of angles().
+
+    Tolerances: velocity vs (q(t+h) - q(t-h))/2h with h = 1e-5 s: 1e-6 rad/s (truncation h^2/6 q''' < 1e-7,
+    rounding 1e-16/h); acceleration vs the second difference of angles() Richardson-extrapolated from
+    h = 2e-4 and 1e-4 s (the plain one's h^2/12 q'''' reaches 1e-3 rad/s2 just after toe-off and near heel
+    strike): 1e-5 rad/s2 + 1e-6 relative; and vs the central difference of evaluate()'s velocity
+    (h = 1e-5 s): 1e-5 rad/s2 + 1e-7 relative. Points within 4e-4 s of a C2 joint (toe-off, bump peak,
+    heel strike, ramp ends), where a stencil straddles a jump of a higher derivative, are left out. The
+    angles are the same numbers as angles() (bit-identical).
+    """
+    p = IntentionParameters(L1, L2, stride_period=1.6, **kwargs)
+    it = Intention(p)
+    rng = np.random.default_rng(4)
+    ts = np.sort(rng.uniform(0.0, 6.0, 1500))
+    kinks = _kink_times(it, 0.0, 6.0)
+    ts = ts[np.min(np.abs(ts[:, None] - kinks[None, :]), axis=1) > 4e-4]
+    ev = np.array([it.evaluate(t) for t in ts])
+    q = np.array([it.angles(t) for t in ts])
+    np.testing.assert_array_equal(ev[:, :2], q)
+    h1, h2 = 1e-5, 1e-4
+    ang = lambda dt: np.array([it.angles(t + dt) for t in ts])  # noqa: E731
+    fd_v = (ang(h1) - ang(-h1)) / (2 * h1)
+    second = lambda h: (ang(h) - 2 * q + ang(-h)) / (h * h)  # noqa: E731
+    fd_a = (4.0 * second(h2) - second(2 * h2)) / 3.0  # Richardson: the h^2 term cancels
+    vel = lambda dt: np.array([it.evaluate(t + dt)[2:4] for t in ts])  # noqa: E731
+    fd_av = (vel(h1) - vel(-h1)) / (2 * h1)
+    phases = ((ts - p.walk_start) / p.stride_period + p.phase_offset) % 1.0
+    modified = np.abs(ev[:, :2] - np.array([reference_angles(s) for s in phases]))
+    assert np.count_nonzero(modified.max(axis=1) > 0.01) > 100  # many points lie on modified strides
+    assert_allclose(ev[:, 2:4], fd_v, rtol=0, atol=1e-6)
+    assert_allclose(ev[:, 4:6], fd_a, rtol=1e-6, atol=1e-5)
+    assert_allclose(ev[:, 4:6], fd_av, rtol=1e-7, atol=1e-5)
