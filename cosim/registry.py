@@ -52,6 +52,7 @@ _BUILTINS: dict[str, str] = {
     "pd_joint": "fmus.assistance:PDJointController",
     "ladrc": "fmus.assistance:LADRCController",
     "dmp_gait": "fmus.assistance:DMPGaitGenerator",
+    "dmp_torque_estimator": "fmus.assistance:DMPTorqueEstimator",
     "regulator": "fmus.assistance:Regulator",
     "supervisor": "fmus.assistance:SafetySupervisor",
 }

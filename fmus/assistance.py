@@ -51,6 +51,7 @@ __all__ = [
     "LADRCController",
     "SafetySupervisor",
     "DMPGaitGenerator",
+    "DMPTorqueEstimator",
     "Regulator",
     "ASSISTANCE_PERIOD_NS",
 ]
@@ -729,6 +730,115 @@ class DMPGaitGenerator(Component):
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[0]))
+        self._write()
+
+    def _get_state(self):
+        return self._state.copy()
+
+    def _set_state(self, s) -> None:
+        self._state = s.copy()
+
+
+# ===================================================== interaction-torque estimator
+def interaction_free_torque(model: TwoLinkModel, period: float, harmonics: int = 24, n: int = 512):
+    """The robot's joint torque along the reference gait without a person: ``func(s, order)``.
+
+    tau(s) = M(q) qdd + C(q, qd) qd + G(q) on the reference gait (Schwartz et al.
+    2008) walked with stride period ``period`` [s], as a Fourier series in the
+    phase s with ``harmonics`` terms, so it and its s-derivatives are exact
+    for the DMP learning of :meth:`RhythmicDMP.from_demonstration`.
+    """
+    gait = ReferenceGait()
+    s = np.arange(n) / n
+    q, dq, ddq = gait.derivative(s, 0), gait.derivative(s, 1) / period, gait.derivative(s, 2) / period**2
+    tau = np.array([model.mass_matrix(a) @ c + model.coriolis(a, b) @ b + model.gravity(a) for a, b, c in zip(q, dq, ddq)])
+    coef = np.fft.rfft(tau, axis=0)[: harmonics + 1] / n  # tau(s) = sum_k c_k e^{2 pi i k s} + conj
+    k = np.arange(harmonics + 1)
+
+    def func(s_eval, order: int = 0) -> np.ndarray:
+        s_arr = np.atleast_1d(np.asarray(s_eval, dtype=float))
+        w = (2j * np.pi * k) ** order
+        e = np.exp(2j * np.pi * np.outer(s_arr, k)) * w
+        scale = np.where(k == 0, 1.0, 2.0)[:, None]  # the conjugate half of the spectrum
+        return np.real(e @ (coef * scale))
+
+    return func
+
+
+class DMPTorqueEstimator(Component):
+    """Interaction-torque estimator of TD-MACCS (Zhou 2024, eqs 6-8) with dead-zone truncation (eq. 9).
+
+    A rhythmic DMP (the gait generator's kappa, phase and amplitude factor)
+    reproduces the interaction-free joint torque tau_nts; the interaction
+    torque is the measured joint torque minus it (eq. 8). The paper learns
+    tau_nts from a walk without the person; here it is the robot's inverse
+    dynamics along the reference gait (:func:`interaction_free_torque`,
+    friction left out), what the drives measure when no person acts.
+
+    Ports
+    -----
+    tau_meas_hip, tau_meas_knee : input [N.m]
+        Measured joint torque (the drives' torque estimate).
+    r0 : input [1]
+        Desired amplitude modulation factor (the gait generator's).
+    tau_int_hip, tau_int_knee : output [N.m]
+        Estimated interaction torque tau_I (eq. 8).
+    tau_nts_hip, tau_nts_knee : output [N.m]
+        The DMP's interaction-free torque (eqs 6-7).
+    kappa : parameter [s]
+        Temporal scaling, the gait generator's (period 2 pi kappa).
+    n_kernels, alpha, alpha_r : parameter [1]
+        DMP of the torque (eqs 6-7).
+    phase0 : parameter [rad]
+        Initial phase (the gait generator's).
+    harmonics : parameter [1]
+        Fourier terms of the learned torque template.
+    thigh_mass, thigh_length, thigh_com, thigh_inertia, shank_mass, shank_length, shank_com, shank_inertia : parameter
+        Robot links [kg, m, m, kg.m2] for the inverse dynamics.
+    inertia_about_joint : parameter [1]
+        Link inertias about the proximal joints.
+    """
+
+    PORTS = (
+        inp("tau_meas_hip", "N.m", 0.0, "measured hip joint torque"),
+        inp("tau_meas_knee", "N.m", 0.0, "measured knee joint torque"),
+        inp("r0", "1", 1.0, "desired amplitude modulation factor", min=0.0),
+        out("tau_int_hip", "N.m", 0.0, "estimated hip interaction torque (eq. 8)"),
+        out("tau_int_knee", "N.m", 0.0, "estimated knee interaction torque (eq. 8)"),
+        out("tau_nts_hip", "N.m", 0.0, "interaction-free hip torque from the DMP"),
+        out("tau_nts_knee", "N.m", 0.0, "interaction-free knee torque from the DMP"),
+        par("kappa", "s", 0.3, "temporal scaling (period 2 pi kappa)", min=1e-6),
+        par("n_kernels", "1", 50, "number of kernels", min=2, type=PortType.INTEGER),
+        par("alpha", "1", 25.0, "alpha_q of the torque DMP", min=1e-9),
+        par("alpha_r", "1", 2.0, "amplitude rate constant", min=1e-9),
+        par("phase0", "rad", 0.0, "initial phase", min=0.0, max=2 * math.pi),
+        par("harmonics", "1", 24, "Fourier terms of the torque template", min=1, max=200, type=PortType.INTEGER),
+    ) + _LINKS
+    PERIOD_NS = ASSISTANCE_PERIOD_NS
+    FEEDTHROUGH = {"tau_int_hip": ("tau_meas_hip",), "tau_int_knee": ("tau_meas_knee",)}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        p = self.p
+        try:
+            params = RhythmicDMPParameters(n_kernels=int(p["n_kernels"]), alpha=p["alpha"], alpha_r=p["alpha_r"],
+                                           kappa=p["kappa"])
+            template = interaction_free_torque(TwoLinkModel(_link_parameters(p)), 2 * math.pi * p["kappa"], int(p["harmonics"]))
+            self._dmp = RhythmicDMP.from_demonstration(params, template)
+        except ControllerParameterError as exc:
+            raise _core_error(self, exc) from exc
+        self._state = self._dmp.initial_state(p["phase0"], float(self.u[2]), template)
+        self._write()
+
+    def _write(self) -> None:
+        y, u = self.y, self.u
+        nts0, nts1 = self._state.q.tolist()
+        y[0], y[1] = u[0] - nts0, u[1] - nts1  # Zhou 2024, eq. 8: tau_I = tau - tau_nts
+        y[2], y[3] = nts0, nts1
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        _check_period(self, dt_ns)
+        self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[2]))  # Zhou 2024, eqs 6-7
         self._write()
 
     def _get_state(self):
