@@ -5,7 +5,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
-from scipy.optimize import lsq_linear
 
 from human_models.neural import ALLOCATION_WEIGHT, DelayLine, allocate_activations
 
@@ -15,11 +14,33 @@ ARMS_KNEE = np.array([0, 0, 0.05, -0.055, -0.055, 0.04, 0.045]) * np.array([2000
 
 
 def _reference(a_hip, a_knee, b, lo, hi):
-    """Direct solve of the same problem as a bounded least-squares problem."""
-    sw = np.sqrt(ALLOCATION_WEIGHT)
-    m = np.vstack([np.eye(len(a_hip)), sw * np.vstack([a_hip, a_knee])])
-    rhs = np.concatenate([np.zeros(len(a_hip)), sw * np.asarray(b)])
-    return lsq_linear(m, rhs, bounds=(lo, hi), tol=1e-14, lsmr_tol="auto").x
+    """Exact solve of the same box-constrained QP by enumerating its KKT conditions.
+
+    min a'a + w |A a - b|^2 on lo <= a <= hi is strictly convex: exactly one split
+    of the variables into free / at lower / at upper bound satisfies the KKT
+    conditions (free variables inside the box, the gradient pushing outward at
+    the bounds). An iterative bounded least-squares solver was not accurate
+    enough here near saturation (errors of 6e-3 in an activation).
+    """
+    import itertools
+
+    a_mat, b = np.vstack([a_hip, a_knee]), np.asarray(b, dtype=float)
+    q = 2.0 * (np.eye(len(a_hip)) + ALLOCATION_WEIGHT * a_mat.T @ a_mat)
+    c = 2.0 * ALLOCATION_WEIGHT * a_mat.T @ b
+    n = len(a_hip)
+    for pattern in itertools.product((0, 1, 2), repeat=n):  # 0 free, 1 lower, 2 upper
+        a = np.where(np.array(pattern) == 1, lo, hi).astype(float)
+        free = np.array([k == 0 for k in pattern])
+        if free.any():
+            fixed = ~free
+            a[free] = np.linalg.solve(q[np.ix_(free, free)], c[free] - q[np.ix_(free, fixed)] @ a[fixed])
+            if np.any(a[free] < lo[free] - 1e-12) or np.any(a[free] > hi[free] + 1e-12):
+                continue
+        g = q @ a - c
+        at_lo, at_hi = np.array(pattern) == 1, np.array(pattern) == 2
+        if np.all(g[at_lo] >= -1e-9) and np.all(g[at_hi] <= 1e-9):
+            return a
+    raise AssertionError("no KKT point found")
 
 
 @settings(max_examples=60, deadline=None)
@@ -34,7 +55,7 @@ def test_allocation_matches_a_direct_solve(tau_h, tau_k, ceiling):
     def cost(a):
         return a @ a + ALLOCATION_WEIGHT * np.sum((a_mat @ a - b) ** 2)
 
-    # never worse than the direct solve (which is itself only accurate to ~1e-5 when saturated)
+    # never worse than the exact solve
     assert cost(np.array(out)) <= cost(ref) * (1 + 1e-9) + 1e-12
     assert_allclose(out, ref, atol=1e-4)
 
