@@ -18,7 +18,8 @@ The lifecycle follows FMI co-simulation and is enforced here::
 Calls out of order raise :class:`cosim.errors.LifecycleError`; ``terminate``
 is safe to call twice. Subclasses implement only the private hooks
 ``_initialize``, ``_do_step`` and, optionally, ``_get_state``/``_set_state``
-and ``_terminate``; they read inputs from ``self.u`` and parameters from
+(by default a copy of ``self._state``, the usual place for a core's state
+object) and ``_terminate``; they read inputs from ``self.u`` and parameters from
 ``self.p`` and write outputs into ``self.y`` (lists in port order).
 
 Timing semantics of one component: after ``initialize(t0)`` the outputs hold
@@ -208,10 +209,13 @@ class Component:
         raise NotImplementedError
 
     def _get_state(self) -> Any:
-        return None
+        """A copy of the mutable state; by default of ``self._state`` (a core's state object with ``copy()``)."""
+        state = getattr(self, "_state", None)
+        return None if state is None else state.copy()
 
     def _set_state(self, state: Any) -> None:
-        pass
+        if state is not None:
+            self._state = state.copy()
 
     def _terminate(self) -> None:
         pass

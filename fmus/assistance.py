@@ -480,11 +480,6 @@ class LADRCController(Component):
         _check_period(self, dt_ns)
         self._compute()
 
-    def _get_state(self):
-        return self._state.copy()
-
-    def _set_state(self, s) -> None:
-        self._state = s.copy()
 
 
 # ================================================================== supervisor
@@ -609,11 +604,6 @@ class SafetySupervisor(Component):
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute(dt_ns * 1e-9)
 
-    def _get_state(self):
-        return self._state.copy()
-
-    def _set_state(self, s) -> None:
-        self._state = s.copy()
 
 
 # ========================================================================= DMP
@@ -732,11 +722,6 @@ class DMPGaitGenerator(Component):
         self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[0]))
         self._write()
 
-    def _get_state(self):
-        return self._state.copy()
-
-    def _set_state(self, s) -> None:
-        self._state = s.copy()
 
 
 # ===================================================== interaction-torque estimator
@@ -841,11 +826,6 @@ class DMPTorqueEstimator(Component):
         self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[2]))  # Zhou 2024, eqs 6-7
         self._write()
 
-    def _get_state(self):
-        return self._state.copy()
-
-    def _set_state(self, s) -> None:
-        self._state = s.copy()
 
 
 # =================================================================== regulator
@@ -950,8 +930,3 @@ class Regulator(Component):
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute(t_ns)
 
-    def _get_state(self):
-        return self._state.copy()
-
-    def _set_state(self, s) -> None:
-        self._state = s.copy()

@@ -180,9 +180,6 @@ class Integrator(Component):
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self.y[0] = self.y[0] + self.p["k"] * self.u[0] * (dt_ns * 1e-9)
 
-    def _get_state(self):
-        return None
-
 
 class Minimum(Component):
     """y = min(a, b), with direct feedthrough (e.g. TD-MACCS eq. 18, r0 = min over the legs).

@@ -228,11 +228,6 @@ class _TDAMixin(_DeviationComponent):
     def _advance(self, f):
         return self._core.update(self._state, f)
 
-    def _get_state(self):
-        return self._state.copy()
-
-    def _set_state(self, s) -> None:
-        self._state = s.copy()
 
 
 class TDAJoint(_TDAMixin):
@@ -376,11 +371,6 @@ class _AMMixin(_DeviationComponent):
     def _advance(self, f):
         return self._core.update(self._state, f)
 
-    def _get_state(self):
-        return self._state.copy()
-
-    def _set_state(self, s) -> None:
-        self._state = s.copy()
 
 
 _AM_DISC = par("discretisation", "1", 0, "0 = exact zero-order hold, 1 = explicit Euler, 2 = semi-implicit Euler",
