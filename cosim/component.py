@@ -8,7 +8,8 @@ A component declares, once, on its class:
   another);
 * ``FEEDTHROUGH``: for each output, the inputs it depends on directly (an
   output that is absent depends only on the state);
-* ``CAN_SAVE_STATE``: whether :meth:`Component.save_state` works.
+* ``CAN_SAVE_STATE``: whether :meth:`Component.save_state` works;
+* ``FIXED_STEP``: whether the component only runs at its own period.
 
 The lifecycle follows FMI co-simulation and is enforced here::
 
@@ -61,6 +62,9 @@ class Component:
     PERIOD_NS: ClassVar[int] = 1_250_000
     FEEDTHROUGH: ClassVar[Mapping[str, tuple[str, ...]]] = {}
     CAN_SAVE_STATE: ClassVar[bool] = False
+    #: True for a component built for its period (discrete filters, delay lines):
+    #: ``do_step`` then refuses any other step size.
+    FIXED_STEP: ClassVar[bool] = False
 
     def __init__(self, name: str | None = None, period_ns: int | None = None):
         self.name = name or type(self).__name__
@@ -159,6 +163,11 @@ class Component:
             )
         if dt_ns <= 0:
             raise StepError(f"component {self.name}: step size {dt_ns} ns must be positive")
+        if self.FIXED_STEP and dt_ns != self.period_ns:
+            raise StepError(
+                f"component {self.name}: step {dt_ns} ns differs from its period {self.period_ns} ns "
+                "(it is built for that period)"
+            )
         self._do_step(t_ns, dt_ns)
         self.time_ns = t_ns + dt_ns
 

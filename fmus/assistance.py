@@ -42,7 +42,7 @@ from controllers.supervisor import SafetySupervisor as SupervisorCore
 from controllers.supervisor import SupervisorParameters
 from controllers.twolink import RobotModel, TwoLinkModel, TwoLinkParameters
 from cosim.component import Component
-from cosim.errors import ParameterError, StepError
+from cosim.errors import ParameterError
 from cosim.ports import PortType, inp, out, par
 
 __all__ = [
@@ -93,13 +93,6 @@ def _link_parameters(p) -> TwoLinkParameters:
         inertia_about="joint" if p["inertia_about_joint"] else "com",
     )
 
-
-def _check_period(component: Component, dt_ns: int) -> None:
-    if dt_ns != component.period_ns:
-        raise StepError(
-            f"component {component.name}: step {dt_ns} ns differs from its period {component.period_ns} ns "
-            "(a discrete controller runs at its own rate)"
-        )
 
 
 def reference_ankle_path(model: RobotModel, gait_period: float, n_samples: int) -> SampledPath:
@@ -449,6 +442,7 @@ class LADRCController(Component):
     FEEDTHROUGH = {n: ("q_d_hip", "q_d_knee", "q_hip", "q_knee") for n in ("tau_hip", "tau_knee", "f_hat_hip",
                                                                            "f_hat_knee")}
     CAN_SAVE_STATE = True
+    FIXED_STEP = True  # a discrete controller runs at its own rate
 
     def _initialize(self, start_ns: int) -> None:
         p = self.p
@@ -477,7 +471,6 @@ class LADRCController(Component):
         y[2], y[3] = float(self._state.z[0, 2]), float(self._state.z[1, 2])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        _check_period(self, dt_ns)
         self._compute()
 
 
@@ -802,6 +795,7 @@ class DMPTorqueEstimator(Component):
     PERIOD_NS = ASSISTANCE_PERIOD_NS
     FEEDTHROUGH = {"tau_int_hip": ("tau_meas_hip",), "tau_int_knee": ("tau_meas_knee",)}
     CAN_SAVE_STATE = True
+    FIXED_STEP = True  # a discrete controller runs at its own rate
 
     def _initialize(self, start_ns: int) -> None:
         p = self.p
@@ -822,7 +816,6 @@ class DMPTorqueEstimator(Component):
         y[2], y[3] = nts0, nts1
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        _check_period(self, dt_ns)
         self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[2]))  # Zhou 2024, eqs 6-7
         self._write()
 

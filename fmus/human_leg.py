@@ -30,7 +30,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from cosim.component import Component
-from cosim.errors import ParameterError, StepError
+from cosim.errors import ParameterError
 from cosim.ports import PortType, inp, out, par
 from human_models.errors import HumanModelError
 from human_models.impairments import HEALTHY, Impairments, muscles_from_mask
@@ -184,13 +184,6 @@ def _write_leg(y: list, base: int, leg: HumanLegModel) -> None:
     y[k + 4], y[k + 5] = leg.ankle_intended
 
 
-def _check_dt(component: Component, dt_ns: int) -> None:
-    if dt_ns != component.period_ns:
-        raise StepError(
-            f"component {component.name}: step of {dt_ns} ns differs from its period {component.period_ns} ns "
-            "(the delay lines are built for the period)"
-        )
-
 
 class HumanLeg(Component):
     """One human leg: Hill-type muscles at hip and knee driven by the person's intention.
@@ -244,6 +237,7 @@ class HumanLeg(Component):
     PERIOD_NS = 1_250_000
     FEEDTHROUGH = {}
     CAN_SAVE_STATE = True
+    FIXED_STEP = True  # the delay lines are built for the period
 
     def _initialize(self, start_ns: int) -> None:
         p = self.p
@@ -257,8 +251,6 @@ class HumanLeg(Component):
         _write_leg(self.y, 0, self.core)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        if dt_ns != self.period_ns:
-            _check_dt(self, dt_ns)
         u = self.u
         core = self.core
         core.step(u[0], u[1], u[2], u[3])
@@ -319,6 +311,7 @@ class TwoLegHuman(Component):
     PERIOD_NS = 1_250_000
     FEEDTHROUGH = {}
     CAN_SAVE_STATE = True
+    FIXED_STEP = True  # the delay lines are built for the period
 
     def _initialize(self, start_ns: int) -> None:
         p = self.p
@@ -343,8 +336,6 @@ class TwoLegHuman(Component):
         _write_leg(self.y, self._half, self.right)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        if dt_ns != self.period_ns:
-            _check_dt(self, dt_ns)
         u = self.u
         self.left.step(u[0], u[1], u[2], u[3])
         self.right.step(u[4], u[5], u[6], u[7])

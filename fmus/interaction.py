@@ -66,7 +66,7 @@ from controllers.htda import (
 )
 from controllers.tda import NORMALISATIONS, TDAParameters, TrajectoryDeformation
 from cosim.component import Component
-from cosim.errors import ParameterError, StepError
+from cosim.errors import ParameterError
 from cosim.ports import PortType, inp, out, par
 
 __all__ = [
@@ -139,6 +139,7 @@ class _DeviationComponent(Component):
 
     PERIOD_NS = INTERACTION_PERIOD_NS
     CAN_SAVE_STATE = True
+    FIXED_STEP = True  # a discrete interaction layer runs at its own rate
 
     def _core_error(self, exc: Exception) -> ParameterError:
         return ParameterError(f"component {self.name}: {exc}")
@@ -170,11 +171,6 @@ class _DeviationComponent(Component):
         y[5] = d1
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        if dt_ns != self.period_ns:
-            raise StepError(
-                f"component {self.name}: step {dt_ns} ns differs from its period {self.period_ns} ns "
-                "(a discrete interaction layer runs at its own rate)"
-            )
         f = self._interaction
         f[0] = self.u[0]
         f[1] = self.u[1]

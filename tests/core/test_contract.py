@@ -146,3 +146,15 @@ def test_nan_output_stops_the_run(foreign):
     with pytest.raises(StepError, match=r"component integ: output y = nan at t=0.011 s"):
         m.run(100_000_000)
     assert len(m.rows) == 11
+
+
+def test_fixed_step_components_refuse_another_step():
+    """FIXED_STEP components (discrete filters, delay lines) run at their own period only."""
+    from fmus.interaction import TDAJoint
+
+    c = TDAJoint(name="t")
+    c.initialize(0)
+    with pytest.raises(StepError, match="component t: step 1250000 ns differs from its period 12500000 ns"):
+        c.do_step(0, 1_250_000)
+    c.do_step(0, 12_500_000)
+    c.terminate()
