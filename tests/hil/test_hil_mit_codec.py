@@ -26,6 +26,7 @@ from cosim.hil.protocols.mit import (
     get_mit_model,
     special_frame_kind,
     uint_to_float,
+    unpack_command_fields,
 )
 from cosim.hil.protocols.mit_protocol import MitProtocol
 
@@ -171,14 +172,36 @@ def test_command_round_trip_within_one_lsb_and_clamped(name, k):
         values.append(lo + (s + 1.0) / 2.0 * (hi - lo) * 1.0)  # spans [lo - span/2, hi + span/2]
     values = [v * 1.0 for v in values]
     cmd = MitCommand(*values)
-    back = decode_command(m, encode_command(m, cmd))
+    data = encode_command(m, cmd)
+    assert special_frame_kind(data) is None
+    back = decode_command(m, data)
+    # the one exception to one LSB: a torque code that would make the payload a special frame
+    # is stepped down to FFB (test_command_never_encodes_a_special_frame)
+    collided = unpack_command_fields(data) == (0xFFFF, 0xFFF, 0xFFF, 0xFFF, 0xFFB)
     for (fname, bits, attr), v in zip(FIELDS, values):
         lo, hi = rng_of(m, attr)
         expected = min(max(v, lo), hi)
         got = getattr(back, fname)
         assert lo - 1e-5 <= got <= hi + 1e-5
         # truncation: never above the clamped value by more than float32 noise, below by < 1 LSB
-        assert_allclose(got, expected, atol=1.0001 * lsb(lo, hi, bits) + 1e-5 * max(abs(lo), abs(hi)))
+        n_lsb = 4.0001 if (collided and fname == "torque") else 1.0001
+        assert_allclose(got, expected, atol=n_lsb * lsb(lo, hi, bits) + 1e-5 * max(abs(lo), abs(hi)))
+
+
+@pytest.mark.parametrize("code", [0xFFC, 0xFFD, 0xFFE])
+@pytest.mark.parametrize("name", MODELS)
+def test_command_never_encodes_a_special_frame(name, code):
+    # p, v, kp, kd at their maxima and torque code FFC..FFE would be the enter / exit / zero
+    # frame (hypothesis found FFE); the encoder steps the torque down to FFB instead
+    m = MIT_MODELS[name]
+    lo, hi = m.torque_min, m.torque_max
+    torque = uint_to_float(code, lo, hi, 12)
+    data = encode_command(m, MitCommand(m.position_max, m.velocity_max, m.kp_max, m.kd_max, torque))
+    assert special_frame_kind(data) is None
+    assert unpack_command_fields(data) == (0xFFFF, 0xFFF, 0xFFF, 0xFFF, 0xFFB)
+    back = decode_command(m, data)
+    assert back.torque <= torque
+    assert_allclose(back.torque, torque, atol=4.0001 * lsb(lo, hi, 12))
 
 
 @SETTINGS
@@ -189,8 +212,6 @@ def test_random_command_frames_decode_in_range_and_reencode_within_one_lsb(data,
         return
     c = decode_command(m, data)
     again = encode_command(m, c)
-    from cosim.hil.protocols.mit import unpack_command_fields
-
     for (fname, bits, attr), a, b in zip(FIELDS, unpack_command_fields(data), unpack_command_fields(again)):
         lo, hi = rng_of(m, attr)
         assert lo - 1e-5 <= getattr(c, fname) <= hi + 1e-5

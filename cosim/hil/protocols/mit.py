@@ -314,6 +314,11 @@ def encode_command_raw(model: MitModel, position: float, velocity: float, kp: fl
     a = _f2u(kp, *rkp)
     d = _f2u(kd, *rkd)
     t = _f2u(torque, *rt)
+    if t >= 0xFFC and t != 0xFFF and p == 0xFFFF and v == 0xFFF and a == 0xFFF and d == 0xFFF:
+        # every other field at its maximum and torque code FFC..FFE: the payload would be the
+        # enter / exit / set-zero frame, which the drive executes instead of the command.
+        # Step the torque down to FFB (at most 3 LSB, never more torque than asked).
+        t = 0xFFB
     # Katz 2018 firmware, pack_cmd
     return bytes(
         (
