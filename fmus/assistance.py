@@ -179,6 +179,19 @@ class HybridController(Component):
         Smoothing band of sgn(qd) (0: exact sign).
     gravity_compensation, coriolis_compensation : parameter [1]
         Weights of G and C qd in eq. 17.
+    inertia_compensation : parameter [1]
+        Weight of M(q) qdd in eq. 17 (default 0: off). ``qdd`` is the robot's
+        own joint acceleration, estimated from the measured velocities: the
+        backward difference of the last two samples through a first-order
+        low-pass of cut-off ``acceleration_cutoff``. Eq. 17 compensates the
+        robot's dynamics "to prevent the motion of the LLRR itself from
+        affecting pHRI"; without the inertia term the person carries the
+        links' inertia, which its own internal model does not know. Weights
+        below 1 leave a margin for the estimate's lag (one sample plus the
+        filter): a weight of 1 with a lagging estimate cancels more than the
+        inertia at high frequencies.
+    acceleration_cutoff : parameter [Hz]
+        Cut-off of the acceleration estimate's low-pass.
     gait_period : parameter [s]
         Duration of the reference gait cycle.
     path_samples : parameter [1]
@@ -239,6 +252,8 @@ class HybridController(Component):
         par("friction_velocity_band", "rad/s", 0.01, "smoothing band of sgn(qd)", min=0.0),
         par("gravity_compensation", "1", 1.0, "weight of G(q) in eq. 17", min=0.0),
         par("coriolis_compensation", "1", 1.0, "weight of C(q, qd) qd in eq. 17", min=0.0),
+        par("inertia_compensation", "1", 0.0, "weight of M(q) qdd in eq. 17 (qdd estimated)", min=0.0, max=1.0),
+        par("acceleration_cutoff", "Hz", 20.0, "low-pass cut-off of the joint acceleration estimate", min=0.1),
         par("gait_period", "s", 1.2, "duration of the reference gait cycle", min=1e-3),
         par("path_samples", "1", 200, "samples of the reference path", min=3, type=PortType.INTEGER),
         par("search_window", "1", 10, "half-width of the local nearest-point search", min=1, type=PortType.INTEGER),
@@ -269,6 +284,7 @@ class HybridController(Component):
                 friction_viscous=(p["friction_viscous_hip"], p["friction_viscous_knee"]),
                 friction_velocity_band=p["friction_velocity_band"],
                 gravity_compensation=p["gravity_compensation"], coriolis_compensation=p["coriolis_compensation"],
+                inertia_compensation=p["inertia_compensation"],
                 search_window=int(p["search_window"]), fallback_distance=p["fallback_distance"],
             )
             path = reference_ankle_path(model, p["gait_period"], int(p["path_samples"]))
@@ -285,6 +301,13 @@ class HybridController(Component):
         self._q = np.zeros(2)
         self._qd = np.zeros(2)
         self._tau_a = np.zeros(2)
+        # joint acceleration estimate for eq. 17's M(q) qdd: filtered backward difference
+        self._inertia = float(p["inertia_compensation"]) > 0.0
+        dt = self.period_ns * 1e-9
+        self._acc_dt = dt
+        self._acc_alpha = 1.0 - math.exp(-2.0 * math.pi * float(p["acceleration_cutoff"]) * dt)
+        self._qdd = np.zeros(2) if self._inertia else None
+        self._qd_prev = None
         saved = (self._state.copy(), self._desired_index, self._last_des)
         self._compute()
         self._state, self._desired_index, self._last_des = saved
@@ -305,20 +328,36 @@ class HybridController(Component):
         center = d.index if self._trajectory_window else None
         # the core's update without its output arrays (same numbers)
         res = self._core.update_scalars(self._state, q, qd, des_x - d.x, des_y - d.y, des_vx - d.vx, des_vy - d.vy,
-                                        None, (float(tau_a[0]), float(tau_a[1])), center)
+                                        self._qdd, (float(tau_a[0]), float(tau_a[1])), center)
         y[0], y[1], y[2], y[3], y[4], y[5] = res[:6]
         y[6] = res[8]
         y[7] = res[9].parameter
         y[8] = res[9].index
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        if self._inertia:
+            self._estimate_acceleration()
         self._compute()
 
+    def _estimate_acceleration(self) -> None:
+        """qdd from the measured qd: backward difference, first-order low-pass (for eq. 17)."""
+        u, a, qdd = self.u, self._acc_alpha, self._qdd
+        h, k = u[2], u[3]
+        prev = self._qd_prev
+        if prev is not None:
+            qdd[0] += a * ((h - prev[0]) / self._acc_dt - qdd[0])
+            qdd[1] += a * ((k - prev[1]) / self._acc_dt - qdd[1])
+        self._qd_prev = (h, k)
+
     def _get_state(self):
-        return (self._state.copy(), self._desired_index, self._last_des)
+        acc = None if self._qdd is None else (self._qdd.copy(), self._qd_prev)
+        return (self._state.copy(), self._desired_index, self._last_des, acc)
 
     def _set_state(self, s) -> None:
         self._state, self._desired_index, self._last_des = s[0].copy(), s[1], s[2]
+        if s[3] is not None:
+            self._qdd[:] = s[3][0]
+            self._qd_prev = s[3][1]
 
 
 # ========================================================================== PD

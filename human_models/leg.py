@@ -62,6 +62,7 @@ from .muscles import (
 )
 from .muscles import _ECC, _ECC_NUM
 from .neural import DelayLine, allocate_activations
+from .step_kernel import build_step_kernel
 
 __all__ = ["NeuralParameters", "LegParameters", "HumanLegModel", "make_leg", "REFLEX_DELAYS"]
 
@@ -284,6 +285,7 @@ class HumanLegModel:
         self._cap_k = [0.0] * n
         self._vol = [0.0] * n
         self.reset(0.0, 0.0, 0.0, 0.0, 0.0)
+        self._kernel = build_step_kernel(self)
 
     # ------------------------------------------------------------- state
     def reset(self, t: float, q_hip: float, q_knee: float, qd_hip: float = 0.0, qd_knee: float = 0.0) -> None:
@@ -405,7 +407,19 @@ class HumanLegModel:
 
     # --------------------------------------------------------------- step
     def step(self, q_hip: float, q_knee: float, qd_hip: float, qd_knee: float) -> None:
-        """Advance by one step ``dt`` with the measured joint state held [rad, rad/s]."""
+        """Advance by one step ``dt`` with the measured joint state held [rad, rad/s].
+
+        Runs this leg's generated kernel (:mod:`human_models.step_kernel`): the
+        computation of :meth:`reference_step`, bit for bit, without the
+        interpreter overhead of its loops and calls.
+        """
+        self._kernel(self, q_hip, q_knee, qd_hip, qd_knee)
+
+    def reference_step(self, q_hip: float, q_knee: float, qd_hip: float, qd_knee: float) -> None:
+        """:meth:`step` written plainly: loops over the muscles, one call per fibre and allocation.
+
+        The specification of the step kernel, which must give the same numbers.
+        """
         p = self.p
         n = self.n
         dt = p.dt

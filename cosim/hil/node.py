@@ -52,6 +52,7 @@ from .protocols.mit_protocol import MitProtocol
 __all__ = [
     "JointPlant",
     "DampedJointPlant",
+    "SensingDampedJointPlant",
     "VirtualMitNode",
     "run_virtual_mit_node",
     "run_hub_with_mit_node",
@@ -100,6 +101,33 @@ class DampedJointPlant:
             self.qd = self.qd + dt * (tau - self.damping * self.qd) / self.inertia
             self.q = self.q + dt * self.qd
         return self.q, self.qd, np.asarray(tau, dtype=float)
+
+
+@dataclass
+class SensingDampedJointPlant(DampedJointPlant):
+    """:class:`DampedJointPlant` that also publishes sensor frames (:mod:`cosim.hil.sensors`).
+
+    The signals are ``joint<i>.q`` [rad] and ``joint<i>.tau`` [N.m] of every
+    joint, in that order, in frames from ``sensor_base_id`` on (a stand-in
+    for a force sensor on the robot: test the sensor-frame watchdog with it).
+    """
+
+    sensor_base_id: int = 0x200
+
+    def __post_init__(self) -> None:
+        from .sensors import SensorFrameCodec
+
+        super().__post_init__()
+        self.sensor_names = tuple(f"joint{i}.{k}" for i in range(self.n_joints) for k in ("q", "tau"))
+        self.codec = SensorFrameCodec(self.sensor_names, self.sensor_base_id)
+        self._tau = np.zeros(self.n_joints)
+
+    def step(self, tau: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self._tau = np.asarray(tau, dtype=float)
+        return super().step(tau, dt)
+
+    def sensor_frames(self) -> list:
+        return self.codec.encode([v for i in range(self.n_joints) for v in (self.q[i], self._tau[i])])
 
 
 @dataclass

@@ -14,7 +14,11 @@ Timing semantics of one cycle ``k`` (period ``T``, scheduled start
    ``damping``: ``kd = damping_kd``, all else zero), optionally after an
    emergency-stop frame (exit motor mode). Checked at every cycle start, so
    it trips at most one period (plus wake-up latency) after the timeout, well
-   inside the promised two periods.
+   inside the promised two periods. The same holds for **sensor frames**
+   (``sensor_timeout_s`` with a ``sensor_clock``, e.g.
+   :meth:`cosim.hil.sensors.SensorFrameReceiver.oldest_frame_time`): when
+   the stalest sensor frame is older than its timeout the watchdog trips
+   (``trip_reason`` ``"sensor"``; ``"feedback"`` for joint feedback).
 4. **Send** the command computed at the end of cycle ``k-1``.
 5. **Receive** until every joint has replied or until ``t_k + receive_window
    T`` (blocking until ``spin_s`` before that deadline, then polling); a reply in this window is *on time* and gives one round trip (send to
@@ -89,6 +93,9 @@ class WatchdogConfig:
         Stay tripped for the rest of the run once tripped.
     estop_on_trip : bool
         Send the emergency-stop frame (exit motor mode) when it trips.
+    sensor_timeout_s : float or None
+        Largest tolerated age of the stalest sensor frame [s] (None: not
+        watched; needs the loop's ``sensor_clock``).
     """
 
     feedback_timeout_s: float = 0.005
@@ -96,12 +103,15 @@ class WatchdogConfig:
     damping_kd: float = 0.5
     latch: bool = True
     estop_on_trip: bool = False
+    sensor_timeout_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.safe_state not in ("torque_off", "damping"):
             raise HILError(f"watchdog: safe_state {self.safe_state!r} must be 'torque_off' or 'damping'")
         if not self.feedback_timeout_s > 0:
             raise HILError(f"watchdog: feedback_timeout_s {self.feedback_timeout_s} must be > 0 s")
+        if self.sensor_timeout_s is not None and not self.sensor_timeout_s > 0:
+            raise HILError(f"watchdog: sensor_timeout_s {self.sensor_timeout_s} must be > 0 s (or None)")
         if self.damping_kd < 0:
             raise HILError(f"watchdog: damping_kd {self.damping_kd} must be >= 0 N.m.s/rad")
 
@@ -277,6 +287,8 @@ class LoopResult:
     last_valid_feedback: np.ndarray
     t_start: float
     sent: dict[str, np.ndarray] | None = None
+    trip_reason: str | None = None
+    last_sensor_frame: float | None = None
 
     def summary(self) -> dict[str, Any]:
         """Deadline, jitter and round-trip statistics (microseconds) and counters."""
@@ -297,6 +309,7 @@ class LoopResult:
             "compute_p99_us": _pct(self.compute[: self.n_cycles], 99) * us,
             "watchdog_tripped": self.trip_time is not None,
             "trip_time_s": self.trip_time,
+            "trip_reason": self.trip_reason,
             **self.counters,
         }
 
@@ -332,6 +345,10 @@ class RealTimeLoop:
         (see the module docstring); True when it took the frame.
     extra_frames : sequence of FrameShape
         Further frames per cycle for the bus-load check (e.g. sensor frames).
+    sensor_clock : callable, optional
+        ``sensor_clock() -> float``: when the stalest sensor frame was
+        stamped [s, ``perf_counter`` time]; watched with the watchdog's
+        ``sensor_timeout_s``.
     """
 
     def __init__(
@@ -344,9 +361,13 @@ class RealTimeLoop:
         trace: Any = None,
         on_foreign: Callable[[can.Message, float], bool] | None = None,
         extra_frames: Sequence[Any] = (),
+        sensor_clock: Callable[[], float] | None = None,
     ):
         self.bus, self.protocol, self.controller, self.config = bus, protocol, controller, config
         self.supervisor, self.trace, self.on_foreign = supervisor, trace, on_foreign
+        if config.watchdog.sensor_timeout_s is not None and sensor_clock is None:
+            raise HILError("real-time loop: watchdog sensor_timeout_s is set but no sensor_clock was given")
+        self.sensor_clock = sensor_clock if config.watchdog.sensor_timeout_s is not None else None
         self.period = 1.0 / config.rate_hz
         self.bus_load = check_bus_load(protocol, config.rate_hz, config.bitrate, config.max_bus_load, extra_frames)
         n = self.n = protocol.n_joints
@@ -365,6 +386,7 @@ class RealTimeLoop:
             self.safe.kd[:] = np.minimum(config.watchdog.damping_kd, self.kd_hi)
         self.tripped = False
         self.trip_time: float | None = None
+        self.trip_reason: str | None = None
         self.counters = {
             "frames_sent": 0, "replies_on_time": 0, "replies_late": 0, "replies_missing": 0,
             "rejected_malformed": 0, "rejected_error_code": 0, "rejected_implausible": 0,
@@ -472,10 +494,11 @@ class RealTimeLoop:
         self.counters["replies_missing"] += int(self.n - self._replied.sum())
 
     # ------------------------------------------------------------------ safety
-    def _trip(self, t: float) -> None:
+    def _trip(self, t: float, reason: str) -> None:
         if not self.tripped:
             self.counters["watchdog_trips"] += 1
             self.trip_time = t
+            self.trip_reason = reason
             if self.config.watchdog.estop_on_trip:
                 self.emergency_stop()
         self.tripped = True
@@ -484,7 +507,10 @@ class RealTimeLoop:
         np.subtract(now, self.fb.t_received, out=self.fb.age)
         stale = bool(np.any(self.fb.age > self.config.watchdog.feedback_timeout_s))
         if stale:
-            self._trip(now - self._t0)
+            self._trip(now - self._t0, "feedback")
+        elif self.sensor_clock is not None and now - self.sensor_clock() > self.config.watchdog.sensor_timeout_s:
+            stale = True
+            self._trip(now - self._t0, "sensor")
         elif self.tripped and not self.config.watchdog.latch:
             self.tripped = False
 
@@ -633,6 +659,8 @@ class RealTimeLoop:
             compute=compute, work_end=work_end, round_trip=rtt, missed=missed, tripped=tripped,
             counters=dict(self.counters), trip_time=self.trip_time,
             last_valid_feedback=self.fb.t_received - self._t0, t_start=self._t0, sent=sent,
+            trip_reason=self.trip_reason,
+            last_sensor_frame=None if self.sensor_clock is None else self.sensor_clock() - self._t0,
         )
 
     def _feedback_now(self, now: float) -> Feedback:

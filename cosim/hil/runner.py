@@ -84,7 +84,7 @@ __all__ = ["HILSpec", "run_hil", "ScenarioJointPlant"]
 
 HIL_KEYS = {
     "plant", "joints", "motor_ids", "model", "rate_hz", "feedback_timeout", "safe_state", "command_timeout",
-    "sensor_frames", "sensor_base_id", "plant_clock",
+    "sensor_frames", "sensor_base_id", "plant_clock", "sensor_timeout", "offload", "offload_timeout",
 }
 
 
@@ -102,6 +102,9 @@ class HILSpec:
     sensor_frames: bool = False
     sensor_base_id: int = 0x200
     plant_clock: str = "wall"
+    sensor_timeout: float | None = None
+    offload: tuple[str, ...] = ()
+    offload_timeout: float = 0.1
 
     @classmethod
     def from_scenario(cls, scn: Scenario) -> "HILSpec":
@@ -133,11 +136,26 @@ class HILSpec:
             raise ScenarioError(f"{where}.plant_clock = {raw['plant_clock']!r}: use wall or commands")
         if not isinstance(raw.get("sensor_frames", False), bool):
             raise ScenarioError(f"{where}.sensor_frames = {raw['sensor_frames']!r}: use true or false")
+        offload = raw.get("offload", [])
+        offload = (offload,) if isinstance(offload, str) else offload
+        if not isinstance(offload, (list, tuple)) or not all(isinstance(o, str) for o in offload):
+            raise ScenarioError(f"{where}.offload = {raw['offload']!r}: give a list of component names")
+        for o in offload:
+            if o not in names:
+                raise ScenarioError(f"{where}.offload = {o!r} is not a component of the scenario")
+            if o in plants:
+                raise ScenarioError(f"{where}.offload = {o!r} is on the plant side (hil.plant); offload controller-side components")
+        for k in ("feedback_timeout", "sensor_timeout", "offload_timeout", "command_timeout"):
+            v = raw.get(k)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0):
+                raise ScenarioError(f"{where}.{k} = {v!r}: expected a time > 0 s")
+        feedback_timeout = float(raw.get("feedback_timeout", 0.01))
         return cls(
             plants[0], joints, ids, raw.get("model", "AK10-9"), float(raw.get("rate_hz", 800.0)),
-            float(raw.get("feedback_timeout", 0.01)), raw.get("safe_state", "damping"),
+            feedback_timeout, raw.get("safe_state", "damping"),
             float(raw.get("command_timeout", 0.05)), plants, bool(raw.get("sensor_frames", False)),
             int(raw.get("sensor_base_id", 0x200)), raw.get("plant_clock", "wall"),
+            float(raw.get("sensor_timeout", feedback_timeout)), tuple(offload), float(raw.get("offload_timeout", 0.1)),
         )
 
 
@@ -393,12 +411,7 @@ def run_hil(
     duration: float | None = None,
 ) -> dict:
     """Run the scenario's controller in real time against the bus; return the manifest."""
-    from .bus import BusConfig, open_bus
-    from .node import start_hub_with_mit_node
-    from .protocols.mit_protocol import MitProtocol
-    from .realtime import LoopConfig, RealTimeLoop, WatchdogConfig
-    from .sensors import SensorFrameCodec
-    from .trace import TraceRecorder
+    from .offload import OffloadWorker
 
     # python-can's socketcand client logs every frame that spans two TCP reads
     logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
@@ -411,6 +424,30 @@ def run_hil(
     full, checksums = build_system(scn)
     plant, allowed_out, allowed_in, feedback, commands, sensors = _split(full, spec, scn.label)
     period_ns = hz_to_period_ns(spec.rate_hz, "hil.rate_hz")
+    # slow controller-side components in a worker process (cosim.hil.offload); started
+    # first, so that it builds its components while this process builds the rest
+    worker = OffloadWorker(scenario, overrides, variant, spec.offload, spec.offload_timeout) if spec.offload else None
+    try:
+        return _run_hil(
+            scn, spec, scenario, overrides, variant, duration, bus, out, full, checksums, side, period_ns,
+            plant, allowed_out, allowed_in, feedback, commands, sensors, worker,
+        )
+    finally:
+        if worker is not None:
+            worker.close()
+
+
+def _run_hil(
+    scn, spec, scenario, overrides, variant, duration, bus, out, full, checksums, side, period_ns,
+    plant, allowed_out, allowed_in, feedback, commands, sensors, worker,
+) -> dict:
+    from .bus import BusConfig, open_bus
+    from .node import start_hub_with_mit_node
+    from .offload import check_offloadable, collect_due, offloaded_stand_in
+    from .protocols.mit_protocol import MitProtocol
+    from .realtime import LoopConfig, RealTimeLoop, WatchdogConfig
+    from .sensors import SensorFrameCodec, SensorFrameReceiver
+    from .trace import TraceRecorder
 
     # what the controller side receives, per plant-side component
     used: dict[str, list[str]] = {}
@@ -427,8 +464,11 @@ def run_hil(
     sources: dict[str, FeedbackSource] = {}
     for name, ports in used.items():
         sources[name] = ctrl.add(FeedbackSource(name, tuple(full.components[name].ports[p] for p in ports), period_ns))
+    stand_ins = []
     for name, comp in full.components.items():
-        if name not in side:
+        if name in spec.offload:
+            stand_ins.append(ctrl.add(offloaded_stand_in(comp, worker)))
+        elif name not in side:
             ctrl.add(comp)
     for c in full.connections:
         if c.dst in side:
@@ -455,13 +495,16 @@ def run_hil(
             f"{n}.{p.name}" for n in side if n != spec.plant or len(side) > 1
             for p in full.components[n].output_ports if p.name not in used.get(n, ())
         ) if spec.sensor_frames else ()
-    sink = CSVSink(out / "results.csv")
+    if stand_ins:
+        check_offloadable(ctrl, spec.offload, period_ns, scn.method, scn.label)
+    # rows are written at the end (a flush during the loop costs a cycle)
+    sink = CSVSink(out / "results.csv", flush_every=1 << 40)
     master = Master(ctrl, method=scn.method, record=record, record_interval_ns=scn.record.interval_ns, sink=sink)
     n_ticks = stop_ns // period_ns
     src = sources.get(spec.plant)
     fb_map = [(src.output_index[p], allowed_out[p]) for p in used.get(spec.plant, ()) if p in allowed_out] if src else []
     cmd_map = [(full.components[c.src].y, full.components[c.src].output_index[c.src_port], allowed_in[c.dst_port]) for c in commands]
-    state = {"k": 0, "cmd": np.zeros(len(spec.joints)), "error": None, "sensor_t": -np.inf, "caught_up": 0, "first_ticks_s": []}
+    state = {"k": 0, "cmd": np.zeros(len(spec.joints)), "error": None, "caught_up": 0, "first_ticks_s": [], "slow": []}
 
     codec = None
     sensor_slots: list[tuple[list, int]] = []
@@ -475,22 +518,16 @@ def run_hil(
             cname, _, port = ref.partition(".")
             sensor_slots.append((sources[cname].y, sources[cname].output_index[port]))
 
-    def on_sensor(msg, t_frame: float) -> bool:
-        try:
-            r = codec.decode(msg.arbitration_id, bytes(msg.data))
-        except HILError:
-            return False
-        if r is None:
-            return False
-        i0, vals = r
-        for n, v in enumerate(vals):
-            if v == v:  # NaN: keep the last value
-                lst, idx = sensor_slots[i0 + n]
-                lst[idx] = v
-        state["sensor_t"] = t_frame
-        return True
+    def store_sensor(i: int, v: float) -> None:
+        lst, idx = sensor_slots[i]
+        lst[idx] = v
+
+    receiver = SensorFrameReceiver(codec, store_sensor) if codec is not None else None
 
     period_s = period_ns / 1e9
+    # ticks at which the controller side's slower components step (an 80 Hz layer: every 10th)
+    slower = [c.period_ns for c in ctrl.components.values() if c.period_ns > period_ns]
+    slow_every = min(slower) // period_ns if slower else None
     # extra ticks per cycle after skipped cycles (none when the plant counts command rounds)
     max_catch_up = 8 if spec.plant_clock == "wall" else 0
 
@@ -505,8 +542,12 @@ def run_hil(
         # the controller catches up with the wall clock (the node's plant follows it)
         target = 1 if t <= 0.0 or not max_catch_up else min(n_ticks, int(t / period_s) + 2, state["k"] + 1 + max_catch_up)
         t_call = _time.perf_counter()
+        if t > 0.0:  # whether a slower component is due in this cycle (for the statistics)
+            state["slow"].append(slow_every is not None and any((state["k"] + i) % slow_every == 0 for i in range(target - state["k"])))
         try:
             while True:
+                if stand_ins:  # offloaded steps' outputs, before the tick that publishes them
+                    collect_due(stand_ins, state["k"] * period_ns)
                 master.tick(state["k"])
                 state["k"] += 1
                 if state["k"] >= target:
@@ -565,7 +606,10 @@ def run_hil(
     trace = TraceRecorder(out / "trace.asc")
     loop_cfg = LoopConfig(
         rate_hz=spec.rate_hz, realtime_priority=10,
-        watchdog=WatchdogConfig(feedback_timeout_s=spec.feedback_timeout, safe_state=spec.safe_state),
+        watchdog=WatchdogConfig(
+            feedback_timeout_s=spec.feedback_timeout, safe_state=spec.safe_state,
+            sensor_timeout_s=spec.sensor_timeout if receiver is not None else None,
+        ),
     )
     wall0 = _time.perf_counter()
     can_bus = open_bus(config)
@@ -581,8 +625,9 @@ def run_hil(
     try:
         loop = RealTimeLoop(
             can_bus, protocol, controller, loop_cfg, trace=trace,
-            on_foreign=on_sensor if codec is not None else None,
+            on_foreign=receiver.accept if receiver is not None else None,
             extra_frames=codec.frames_per_cycle() if codec is not None else (),
+            sensor_clock=receiver.oldest_frame_time if receiver is not None else None,
         )
         if spec.plant_clock == "commands":
             # skipped cycles cost ticks here: run on until the controller has taken them all
@@ -590,6 +635,19 @@ def run_hil(
         else:
             result = loop.run(n_ticks / spec.rate_hz)
         stats = result.summary()
+        if slow_every is not None:
+            slow = np.zeros(result.n_cycles, dtype=bool)
+            flags = np.array(state["slow"][: result.n_cycles], dtype=bool)
+            slow[: flags.size] = flags
+            miss, comp = result.missed[: result.n_cycles], result.compute[: result.n_cycles]
+            stats["slow_cycles"] = int(slow.sum())
+            stats["slow_cycle_deadline_miss_pct"] = 100.0 * float(miss[slow].mean()) if slow.any() else 0.0
+            stats["other_cycle_deadline_miss_pct"] = 100.0 * float(miss[~slow].mean()) if (~slow).any() else 0.0
+            for name, sel in (("slow_cycle", slow), ("other_cycle", ~slow)):
+                c = comp[sel]
+                c = c[np.isfinite(c)]
+                stats[f"{name}_compute_median_us"] = float(np.median(c)) * 1e6 if c.size else float("nan")
+                stats[f"{name}_compute_p99_us"] = float(np.percentile(c, 99)) * 1e6 if c.size else float("nan")
     except CosimError as exc:
         status, error, stats = "failed", str(exc), {}
     finally:
@@ -612,7 +670,8 @@ def run_hil(
     elif plant_record.get("error"):
         status, error = "failed", plant_record["error"]
     elif stats.get("watchdog_tripped"):
-        status, error = "failed", f"watchdog tripped at t={stats.get('trip_time_s')} s (feedback lost)"
+        why = "sensor frames stale" if stats.get("trip_reason") == "sensor" else "feedback lost"
+        status, error = "failed", f"watchdog tripped at t={stats.get('trip_time_s')} s ({why})"
     info = master.info
     info.status = status
     info.reached_ns = state["k"] * period_ns
@@ -633,6 +692,8 @@ def run_hil(
         stats["controller_catch_up_ticks"] = state["caught_up"]
         stats["controller_init_s"] = init_s
         stats["controller_first_ticks_s"] = state["first_ticks_s"]
+        if stand_ins:
+            stats["offload"] = {s.name: s.stats() for s in stand_ins}
     manifest = {
         "scenario": scn.name, "file": scenario, "mode": "hil", "bus": bus if bus != "virtual" else "virtual (hub + node on 127.0.0.1)",
         "resolved": scn.raw, "status": status, "error": error or None, "stop_time_s": stop_ns / 1e9,

@@ -10,6 +10,13 @@ Frame format (classic CAN, standard 11-bit ids, little-endian IEEE-754 float32):
   round**, *before* the joint replies of that round, so a controller that
   stops receiving once every joint has replied has already read them.
 
+Frame age: :class:`SensorFrameReceiver` decodes the frames on the
+controller side and keeps, per frame id, when the newest one was stamped;
+the real-time loop's watchdog (``WatchdogConfig.sensor_timeout_s``) trips
+when the oldest of them is older than the timeout, as it does for joint
+feedback (a silent or stopped sensor node: the commands go to the safe
+state within two control periods beyond the timeout).
+
 The ids must not collide with the actuators' ids (checked by the runner
 against the MIT motor ids and the master id). ``float32`` keeps ~7
 significant digits: 1e-5 N on a 100 N force.
@@ -17,15 +24,16 @@ significant digits: 1e-5 N on a 100 N force.
 
 from __future__ import annotations
 
+import math
 import struct
-from typing import Sequence
+from typing import Callable, Sequence
 
 import can
 
 from ..errors import HILError
 from .protocols.mit_protocol import FrameShape
 
-__all__ = ["SensorFrameCodec"]
+__all__ = ["SensorFrameCodec", "SensorFrameReceiver"]
 
 _PAIR = struct.Struct("<ff")
 _ONE = struct.Struct("<f")
@@ -82,3 +90,57 @@ class SensorFrameCodec:
             raise HILError(f"sensor frame {arbitration_id:#x}: {len(data)} bytes, expected {want}")
         vals = _PAIR.unpack(data) if want == 8 else _ONE.unpack(data)
         return i, vals
+
+
+class SensorFrameReceiver:
+    """The controller side of the sensor frames: decode, store, and date them.
+
+    Parameters
+    ----------
+    codec : SensorFrameCodec
+        The frames' layout.
+    store : callable, optional
+        ``store(index, value)`` for every received signal value [signal
+        units]; a NaN value is not stored (the last one is kept).
+
+    Attributes
+    ----------
+    values : list of float
+        Newest value of every signal (NaN before the first).
+    last_frame_time : list of float
+        When each frame id was last received [s, the loop's clock];
+        ``-inf`` before the first.
+    rejected : int
+        Frames on a sensor id with the wrong length.
+    """
+
+    def __init__(self, codec: SensorFrameCodec, store: Callable[[int, float], None] | None = None):
+        self.codec = codec
+        self.store = store
+        self.values = [math.nan] * len(codec.names)
+        self.last_frame_time = [-math.inf] * codec.n_frames
+        self.rejected = 0
+
+    def accept(self, msg: can.Message, t_frame: float) -> bool:
+        """Take ``msg`` if it is a sensor frame (the real-time loop's ``on_foreign`` hook)."""
+        try:
+            r = self.codec.decode(msg.arbitration_id, bytes(msg.data))
+        except HILError:
+            self.rejected += 1
+            return False
+        if r is None:
+            return False
+        i0, vals = r
+        for n, v in enumerate(vals):
+            if v == v:  # NaN: keep the last value
+                self.values[i0 + n] = v
+                if self.store is not None:
+                    self.store(i0 + n, v)
+        k = msg.arbitration_id - self.codec.base_id
+        if t_frame > self.last_frame_time[k]:
+            self.last_frame_time[k] = t_frame
+        return True
+
+    def oldest_frame_time(self) -> float:
+        """The stamp of the stalest sensor frame id [s] (``-inf`` if one never arrived)."""
+        return min(self.last_frame_time)

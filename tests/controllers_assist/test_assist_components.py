@@ -228,3 +228,49 @@ def test_joint_controllers_track_the_dmp_gait_on_the_two_link_plant(cls, bound_d
     """Default gains; the LADRC's b defaults to the leg's diag(M^-1) range, the PD has Table II's gains."""
     worst = _joint_tracking(cls)
     assert np.all(worst < bound_deg), worst
+
+
+def _ramp_run(weight, accel=(2.0, -3.0), n=240, save_at=None):
+    """Hybrid torques with qd ramping at a constant acceleration [rad/s2]; q held."""
+    c = HybridController()
+    c.set("inertia_compensation", weight)
+    c.initialize(0)
+    for name, value in {"q_hip": 0.3, "q_knee": 0.6, "des_x": 0.2, "des_y": -0.8}.items():
+        c.set_input(name, value)
+    out, saved = [], None
+    for k in range(n):
+        t = k * P_NS * 1e-9
+        c.set_input("qd_hip", 0.1 + accel[0] * t)
+        c.set_input("qd_knee", -0.2 + accel[1] * t)
+        if k == save_at:
+            saved = c.save_state()
+        c.do_step(k * P_NS, P_NS)
+        out.append((c.get("tau_hip"), c.get("tau_knee")))
+    return np.array(out), c, saved
+
+
+def test_inertia_compensation_adds_m_of_q_times_the_estimated_acceleration():
+    # Yang 2024 eq. 17: tau_r = M(q) qdd + C qd + G; qdd estimated from the measured qd.
+    # With qd a ramp the filtered backward difference converges to the ramp's slope, so the
+    # torque with weight w minus the torque with weight 0 is w M(q) qdd.
+    accel = np.array([2.0, -3.0])
+    base, _, _ = _ramp_run(0.0, accel)
+    comp, c, _ = _ramp_run(0.6, accel)
+    m = c._core.model.mass_matrix(np.array([0.3, 0.6]))
+    assert_allclose(comp[-1] - base[-1], 0.6 * (m @ accel), rtol=1e-9, atol=1e-9)
+    # the estimate starts from zero: no kick at the first step
+    assert_allclose(comp[0], base[0], rtol=0, atol=1e-12)
+
+
+def test_inertia_compensation_state_is_saved_and_restored():
+    first, c, saved = _ramp_run(0.6, save_at=120)
+    # restore at step 120 and replay the same inputs: the same torques bit for bit
+    c.restore_state(saved)
+    again = []
+    for k in range(120, 240):
+        t = k * P_NS * 1e-9
+        c.set_input("qd_hip", 0.1 + 2.0 * t)
+        c.set_input("qd_knee", -0.2 - 3.0 * t)
+        c.do_step(k * P_NS, P_NS)
+        again.append((c.get("tau_hip"), c.get("tau_knee")))
+    assert_allclose(np.array(again), first[120:], rtol=0, atol=0)

@@ -17,9 +17,10 @@ from cosim.errors import HILError
 from cosim.hil import realtime
 from cosim.hil.bus import BusConfig, BusLoadError, open_bus
 from cosim.hil.faults import FaultInjectingBus
-from cosim.hil.node import DampedJointPlant, start_hub_with_mit_node
+from cosim.hil.node import DampedJointPlant, SensingDampedJointPlant, start_hub_with_mit_node
 from cosim.hil.protocols.mit_protocol import MitProtocol
 from cosim.hil.realtime import JointCommand, LoopConfig, RealTimeLoop, WatchdogConfig
+from cosim.hil.sensors import SensorFrameCodec, SensorFrameReceiver
 
 PROTO_OPTIONS = {"model": "AK80-9", "motor_ids": (1, 2)}
 T = 1.0 / 800.0
@@ -261,3 +262,99 @@ def test_bad_loop_config():
         LoopConfig(receive_window=1.0)
     with pytest.raises(HILError, match="safe_state"):
         WatchdogConfig(safe_state="coast")
+
+
+# ------------------------------------------------------------------ sensor frames
+SENSOR_BASE = 0x200
+
+
+@pytest.fixture(scope="module")
+def sensing_node_port():
+    """A node whose plant also sends sensor frames (joint q and tau, ids 0x200, 0x201) with every reply round."""
+    proc, stop, port, stats = start_hub_with_mit_node(
+        PROTO_OPTIONS, functools.partial(SensingDampedJointPlant, n_joints=2, inertia=0.05, damping=0.5, sensor_base_id=SENSOR_BASE)
+    )
+    yield port
+    stop.set()
+    stats.get(timeout=20)
+    proc.join(10)
+
+
+def _run_sensing(port, faults, duration, sensor_timeout, feedback_timeout=0.25, controller=None, **cfg):
+    proto = MitProtocol(**PROTO_OPTIONS)
+    codec = SensorFrameCodec([f"joint{i}.{k}" for i in range(2) for k in ("q", "tau")], SENSOR_BASE)
+    receiver = SensorFrameReceiver(codec)
+    bus = FaultInjectingBus(open_bus(BusConfig.socketcand(port)), faults, node_of=proto.node_of, armed=False)
+    wd = WatchdogConfig(feedback_timeout_s=feedback_timeout, sensor_timeout_s=sensor_timeout, safe_state="damping", damping_kd=0.3)
+    controller = controller or Recorder()
+    loop = RealTimeLoop(
+        bus, proto, controller, LoopConfig(realtime_priority=None, watchdog=wd, **cfg),
+        on_foreign=receiver.accept, sensor_clock=receiver.oldest_frame_time, extra_frames=codec.frames_per_cycle(),
+    )
+    try:
+        result = loop.run(duration)
+    finally:
+        bus.shutdown()
+    return loop, result, receiver, bus
+
+
+def test_sensor_frames_arrive_and_keep_the_watchdog_quiet(sensing_node_port):
+    loop, r, receiver, _ = _run_sensing(sensing_node_port, {}, 0.3, sensor_timeout=0.05)
+    assert r.counters["watchdog_trips"] == 0 and r.trip_reason is None
+    assert r.counters["sensor_frames"] >= 2 * 0.8 * r.n_cycles
+    assert r.counters["foreign_frames"] == 0 and receiver.rejected == 0
+    # the sensor carries the joint positions the replies carry (float32 vs MIT's 16-bit position)
+    assert_allclose(receiver.values[0::2], loop.fb.q, atol=0.01)
+    assert -0.05 < r.last_sensor_frame <= 0.3 + 2 * T
+
+
+def test_silent_sensor_node_trips_within_two_periods_and_commands_go_safe(sensing_node_port):
+    timeout = 0.01
+    big = lambda t, fb: np.array([1e6, -1e6])  # noqa: E731 - far too much torque: the clamp, then the safe state
+    loop, r, receiver, bus = _run_sensing(
+        sensing_node_port, {"events": [{"at_s": 0.2, "silent_nodes": [SENSOR_BASE, SENSOR_BASE + 1]}]}, 0.4,
+        sensor_timeout=timeout, controller=Recorder(big), torque_limit=5.0,
+    )
+    assert r.counters["watchdog_trips"] == 1 and r.trip_reason == "sensor"
+    assert bus.counts["silenced"] > 0
+    # the joint feedback kept coming: only the sensor frames went stale
+    assert r.last_valid_feedback.min() > r.trip_time
+    overshoot = r.trip_time - (r.last_sensor_frame + timeout)
+    assert 0.0 < overshoot <= 2 * T, f"tripped {overshoot * 1e3:.3f} ms after the sensor timeout"
+    assert_allclose(r.last_sensor_frame, 0.2, atol=0.05)
+    _assert_safe_after_trip(loop, r)
+    _assert_sent_within_limits(loop, r)
+
+
+def test_one_stale_sensor_frame_id_is_enough_to_trip(sensing_node_port):
+    loop, r, _, _ = _run_sensing(
+        sensing_node_port, {"events": [{"at_s": 0.1, "silent_nodes": [SENSOR_BASE + 1]}]}, 0.25, sensor_timeout=0.01,
+    )
+    assert r.counters["watchdog_trips"] == 1 and r.trip_reason == "sensor"
+    assert_allclose(r.trip_time, 0.1 + 0.01, atol=0.03)
+
+
+def test_sensor_timeout_needs_a_sensor_clock():
+    with pytest.raises(HILError, match="sensor_timeout_s is set but no sensor_clock"):
+        RealTimeLoop(None, MitProtocol(**PROTO_OPTIONS), lambda t, fb: None,
+                     LoopConfig(realtime_priority=None, watchdog=WatchdogConfig(sensor_timeout_s=0.01)))
+    with pytest.raises(HILError, match="sensor_timeout_s -1 must be > 0 s"):
+        WatchdogConfig(sensor_timeout_s=-1)
+
+
+def test_sensor_receiver_keeps_last_value_on_nan_and_counts_bad_lengths():
+    import can
+
+    codec = SensorFrameCodec(["a.x", "a.y", "b.z"], 0x300)
+    got = {}
+    rx = SensorFrameReceiver(codec, lambda i, v: got.__setitem__(i, v))
+    f0, f1 = codec.encode([1.0, 2.0, 3.0])
+    assert rx.accept(f0, 10.0) and rx.accept(f1, 10.5)
+    assert rx.accept(codec.encode([float("nan"), 4.0, 5.0])[0], 11.0)
+    assert_allclose(rx.values, [1.0, 4.0, 3.0])
+    assert got == {0: 1.0, 1: 4.0, 2: 3.0}
+    assert_allclose(rx.oldest_frame_time(), 10.5)
+    assert not rx.accept(can.Message(arbitration_id=0x301, data=bytes(8), is_extended_id=False), 12.0)
+    assert not rx.accept(can.Message(arbitration_id=0x123, data=bytes(8), is_extended_id=False), 12.0)
+    assert rx.rejected == 1
+    assert_allclose(rx.oldest_frame_time(), 10.5)
