@@ -48,6 +48,7 @@ __all__ = [
     "HybridController",
     "force_field",
     "velocity_field",
+    "swing_gate",
 ]
 
 
@@ -60,6 +61,31 @@ def _check_vec2(name: str, value, nonneg: bool = True) -> np.ndarray:
     if nonneg and np.any(arr < 0):
         raise ControllerParameterError(f"{name} = {value!r} must be >= 0")
     return arr
+
+
+def swing_gate(phase: float, start: float, end: float, blend: float) -> float:
+    """Weight [1] of the fields at gait ``phase`` [1]: 1 in the swing phase ``start..end``, 0 in stance.
+
+    Yang 2024, Sec. III-C: "During the stance phase, the LLRR only follows the
+    movement of the subject, while during the swing phase, the LLRR was driven
+    by the active control framework". The paper does not say how the switch is
+    made; here each edge is a smoothstep ``3 x^2 - 2 x^3`` of width ``blend``
+    [1] (fraction of the cycle) centred on ``start`` and ``end``, so the torque
+    stays continuous. Phases wrap at 1 (``end`` = 1.0 is heel strike at 0).
+    """
+    swing = (end - start) % 1.0
+    if blend <= 0.0:
+        return 1.0 if (phase - start) % 1.0 < swing else 0.0
+    x = (phase - start + 0.5 * blend) % 1.0
+    if x < blend:
+        u = x / blend
+    elif x < swing:
+        return 1.0
+    elif x < swing + blend:
+        u = 1.0 - (x - swing) / blend
+    else:
+        return 0.0
+    return u * u * (3.0 - 2.0 * u)
 
 
 # ------------------------------------------------------------------- path
@@ -586,12 +612,15 @@ class HybridController:
         qdd: np.ndarray | None,
         tau_assist: tuple[float, float] | None,
         search_center: int | None,
+        field_gate: float = 1.0,
     ) -> tuple:
         """:meth:`update` in scalars, without building the output arrays (the 800 Hz hot path).
 
         ``ox, oy`` [m] and ``vox, voy`` [m/s] are the path and velocity
         offsets, ``tau_assist`` is ``(hip, knee)`` [N.m] as Python floats or
-        None. Returns ``(tau_hip, tau_knee, F_n_x, F_n_y, F_t_x, F_t_y, F_d_x,
+        None; ``field_gate`` [1] in [0, 1] scales F_n, F_t and F_d (0: the robot only
+        compensates its own dynamics, as in the HTDA paper's stance phase). Returns
+        ``(tau_hip, tau_knee, F_n_x, F_n_y, F_t_x, F_t_y, F_d_x,
         F_d_y, s, nearest, qx, qy, vqx, vqy)`` with ``nearest`` the unshifted
         :class:`NearestPoint` and ``(qx, qy)``, ``(vqx, vqy)`` the shifted Q and V_Q.
         """
@@ -640,6 +669,8 @@ class HybridController:
             decay = math.exp(-p.k * r2)
             ftx, fty = kt[0] * vqx * decay, kt[1] * vqy * decay  # Yang 2024, eq. 16
         wn, wt, wd = p.weight_n, p.weight_t, p.weight_d
+        if field_gate != 1.0:
+            wn, wt, wd = wn * field_gate, wt * field_gate, wd * field_gate
         fnx, fny, ftx, fty = wn * fnx, wn * fny, wt * ftx, wt * fty
         fdx, fdy = -wd * kd[0] * vx, -wd * kd[1] * vy  # F_d = -K_d xdot (ERRATA sign)
         fx, fy = fnx + ftx + fdx, fny + fty + fdy

@@ -33,7 +33,7 @@ import numpy as np
 from controllers.dmp import ReferenceGait, RhythmicDMP, RhythmicDMPParameters, dead_zone
 from controllers.errors import ControllerParameterError
 from controllers.hybrid import HybridController as HybridCore
-from controllers.hybrid import HybridParameters, SampledPath, nearest_point
+from controllers.hybrid import HybridParameters, SampledPath, nearest_point, swing_gate
 from controllers.ladrc import LADRCController as LADRCCore
 from controllers.ladrc import LADRCParameters
 from controllers.pd import PDController, PDParameters
@@ -192,6 +192,18 @@ class HybridController(Component):
         inertia at high frequencies.
     acceleration_cutoff : parameter [Hz]
         Cut-off of the acceleration estimate's low-pass.
+    swing_only : parameter [1]
+        False (default): the fields act over the whole gait cycle. True: they
+        act in the swing phase only and the robot just compensates its own
+        dynamics in stance (Yang 2024, Sec. III-C: "during the stance phase,
+        the LLRR only follows the movement of the subject"); the phase is the
+        desired point's place on the reference path.
+    swing_start, swing_end : parameter [1]
+        Gait phases of toe-off and heel strike (reference gait: 0.6 and 1.0).
+    swing_blend : parameter [1]
+        Width of the smooth switch at each edge (fraction of the cycle).
+    field_gate : output [1]
+        The weight of the fields now (1 in swing, 0 in stance; always 1 unless swing_only).
     gait_period : parameter [s]
         Duration of the reference gait cycle.
     path_samples : parameter [1]
@@ -235,6 +247,7 @@ class HybridController(Component):
         out("path_distance", "m", 0.0, "distance s from the ankle to the path"),
         out("path_phase", "1", 0.0, "path parameter (gait phase) of the nearest point"),
         out("nearest_index", "1", 0, "nearest path segment", type=PortType.INTEGER),
+        out("field_gate", "1", 1.0, "weight of the fields (swing phase gate)"),
         par("K_n", "N", 150.0, "force-field gain", min=0.0),
         par("K_nd", "N.s/m", 10.0, "force-field damping", min=0.0),
         par("K_t", "N.s/m", 50.0, "velocity-field gain", min=0.0),
@@ -254,6 +267,11 @@ class HybridController(Component):
         par("coriolis_compensation", "1", 1.0, "weight of C(q, qd) qd in eq. 17", min=0.0),
         par("inertia_compensation", "1", 0.0, "weight of M(q) qdd in eq. 17 (qdd estimated)", min=0.0, max=1.0),
         par("acceleration_cutoff", "Hz", 20.0, "low-pass cut-off of the joint acceleration estimate", min=0.1),
+        par("swing_only", "1", False, "fields in the swing phase only (robot follows in stance)",
+            type=PortType.BOOLEAN),
+        par("swing_start", "1", 0.6, "gait phase of toe-off", min=0.0, max=1.0),
+        par("swing_end", "1", 1.0, "gait phase of heel strike", min=0.0, max=1.0),
+        par("swing_blend", "1", 0.05, "width of the stance/swing switch (fraction of the cycle)", min=0.0, max=0.5),
         par("gait_period", "s", 1.2, "duration of the reference gait cycle", min=1e-3),
         par("path_samples", "1", 200, "samples of the reference path", min=3, type=PortType.INTEGER),
         par("search_window", "1", 10, "half-width of the local nearest-point search", min=1, type=PortType.INTEGER),
@@ -265,7 +283,7 @@ class HybridController(Component):
     FEEDTHROUGH = {
         name: ("q_hip", "q_knee", "qd_hip", "qd_knee", "des_x", "des_y", "des_vx", "des_vy", "tau_a_hip", "tau_a_knee")
         for name in ("tau_hip", "tau_knee", "F_n_x", "F_n_y", "F_t_x", "F_t_y", "path_distance", "path_phase",
-                     "nearest_index")
+                     "nearest_index", "field_gate")
     }
     CAN_SAVE_STATE = True
 
@@ -295,6 +313,10 @@ class HybridController(Component):
         self._window = int(p["search_window"])
         self._fallback = float(p["fallback_distance"])
         self._trajectory_window = bool(p["trajectory_window"])
+        self._swing = (float(p["swing_start"]), float(p["swing_end"]), float(p["swing_blend"])) \
+            if p["swing_only"] else None
+        if self._swing is not None and self._swing[0] == self._swing[1]:
+            raise ParameterError(f"{self.name}: swing_start = swing_end = {self._swing[0]!r}: the swing phase is empty")
         self._state = self._core.initial_state()
         self._desired_index = -1
         self._last_des = (math.nan, math.nan, None)
@@ -326,13 +348,15 @@ class HybridController(Component):
             self._desired_index = d.index
             self._last_des = (des_x, des_y, d)
         center = d.index if self._trajectory_window else None
+        gate = 1.0 if self._swing is None else swing_gate(d.parameter, *self._swing)
         # the core's update without its output arrays (same numbers)
         res = self._core.update_scalars(self._state, q, qd, des_x - d.x, des_y - d.y, des_vx - d.vx, des_vy - d.vy,
-                                        self._qdd, (float(tau_a[0]), float(tau_a[1])), center)
+                                        self._qdd, (float(tau_a[0]), float(tau_a[1])), center, gate)
         y[0], y[1], y[2], y[3], y[4], y[5] = res[:6]
         y[6] = res[8]
         y[7] = res[9].parameter
         y[8] = res[9].index
+        y[9] = gate
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         if self._inertia:

@@ -274,3 +274,60 @@ def test_inertia_compensation_state_is_saved_and_restored():
         c.do_step(k * P_NS, P_NS)
         again.append((c.get("tau_hip"), c.get("tau_knee")))
     assert_allclose(np.array(again), first[120:], rtol=0, atol=0)
+
+
+def test_swing_gate_is_one_in_swing_zero_in_stance_and_continuous():
+    from controllers.hybrid import swing_gate
+
+    phases = np.linspace(0.0, 1.0, 20001)
+    g = np.array([swing_gate(s, 0.6, 1.0, 0.05) for s in phases])
+    assert_allclose(g[(phases > 0.63) & (phases < 0.97)], 1.0, rtol=0, atol=0)
+    assert_allclose(g[(phases > 0.03) & (phases < 0.57)], 0.0, rtol=0, atol=0)
+    # half way at each edge (smoothstep centred on toe-off and heel strike), wrapping at 1
+    assert_allclose([swing_gate(0.6, 0.6, 1.0, 0.05), swing_gate(0.0, 0.6, 1.0, 0.05),
+                     swing_gate(1.0, 0.6, 1.0, 0.05)], 0.5, rtol=0, atol=1e-12)
+    # continuous: the largest step between neighbouring phases is the smoothstep's slope
+    assert np.max(np.abs(np.diff(g))) < 1.5 / 0.05 * (phases[1] - phases[0]) + 1e-12
+    # no blend: a hard switch
+    assert_allclose([swing_gate(0.59, 0.6, 1.0, 0.0), swing_gate(0.61, 0.6, 1.0, 0.0)], [0.0, 1.0])
+
+
+def _hybrid_torques(settings, des, n=30):
+    c = HybridController()
+    for k, v in settings.items():
+        c.set(k, v)
+    c.initialize(0)
+    for name, value in {"q_hip": 0.3, "q_knee": 0.5, "qd_hip": 0.4, "qd_knee": -0.2}.items():
+        c.set_input(name, value)
+    c.set_input("des_x", des[0])
+    c.set_input("des_y", des[1])
+    for k in range(n):
+        c.do_step(k * P_NS, P_NS)
+    return np.array([c.get("tau_hip"), c.get("tau_knee")]), c.get("field_gate")
+
+
+@pytest.mark.parametrize("phase, gate", [(0.3, 0.0), (0.8, 1.0)])
+def test_swing_only_hybrid_leaves_only_dynamics_compensation_in_stance(phase, gate):
+    # Yang 2024 Sec. III-C: in stance the robot only follows (eq. 17-18 compensation), in swing
+    # the fields act. The desired point is the reference path's point at `phase`.
+    c = HybridController()
+    c.set("gait_period", 1.2)
+    c.initialize(0)
+    pts = c._path.points
+    des = pts[int(phase * (len(pts) - 1))] + np.array([0.03, 0.02])  # off the path: the fields act
+    common = {"gait_period": 1.2}
+    gated, g = _hybrid_torques({**common, "swing_only": True}, des)
+    fields = _hybrid_torques(common, des)[0]
+    none = _hybrid_torques({**common, "weight_n": 0.0, "weight_t": 0.0, "weight_d": 0.0}, des)[0]
+    assert_allclose(g, gate, rtol=0, atol=1e-12)
+    assert_allclose(gated, none if gate == 0.0 else fields, rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(fields - none)) > 1.0  # the fields matter here, so the test can tell
+
+
+def test_swing_only_rejects_an_empty_swing_phase():
+    c = HybridController()
+    c.set("swing_only", True)
+    c.set("swing_start", 0.5)
+    c.set("swing_end", 0.5)
+    with pytest.raises(ParameterError, match="swing_start = swing_end"):
+        c.initialize(0)
