@@ -248,8 +248,15 @@ class SimulatedCia402Drive:
                     tpdo.transmit()
 
 
-def run_cia402_drive(bus_config: Any, stop_event: Any, ready_event: Any = None, node_id: int = 1, stats_out: Any = None) -> None:
-    """``multiprocessing.Process`` target: one simulated drive on the bus of ``bus_config`` until ``stop_event``."""
+def run_cia402_drive(
+    bus_config: Any, stop_event: Any, ready_event: Any = None, node_id: int | tuple[int, ...] = 1, stats_out: Any = None,
+) -> None:
+    """``multiprocessing.Process`` target: simulated drives on the bus of ``bus_config`` until ``stop_event``.
+
+    ``node_id`` is one node id or a tuple of them (one drive each, one
+    network). The statistics are those of the drive (a dict), or a list of
+    them for a tuple.
+    """
     import logging
 
     from .bus import open_bus
@@ -258,13 +265,19 @@ def run_cia402_drive(bus_config: Any, stop_event: Any, ready_event: Any = None, 
     network = canopen.Network(open_bus(bus_config))
     network.connect()
     try:
-        drive = SimulatedCia402Drive(network, node_id)
+        ids = (node_id,) if isinstance(node_id, int) else tuple(node_id)
+        drives = [SimulatedCia402Drive(network, i) for i in ids]
         time.sleep(0.05)
         if ready_event is not None:
             ready_event.set()
         while not stop_event.wait(0.05):
             pass
         if stats_out is not None:
-            stats_out.put({"sync_count": drive.sync_count, "state": drive.state, "q": drive.q, "emcy_sent": drive.emcy_sent})
+            stats = [
+                {"sync_count": d.sync_count, "state": d.state, "q": d.q, "tau": d.tau, "emcy_sent": d.emcy_sent,
+                 "target_torque": d._get(0x6071)}
+                for d in drives
+            ]
+            stats_out.put(stats[0] if isinstance(node_id, int) else stats)
     finally:
         network.disconnect()

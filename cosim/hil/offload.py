@@ -28,6 +28,19 @@ it (counted in ``waits``; the fast cycle may then miss its deadline, the
 values stay exact) up to ``timeout_s``, after which it raises
 :class:`~cosim.errors.HILError` (the loop then goes to its safe state).
 
+Transport: the inputs, outputs and step times of every offloaded component
+live in a block of shared memory (float64: inputs and outputs must be
+numbers; integer and boolean ports are converted back on collect). A step
+writes the inputs and a sequence number there and wakes the worker with one
+byte on a pipe; the worker writes the outputs and its compute time, then
+the answered sequence number; ``collect`` reads them without a system call
+(on this machine a pipe round trip with ``poll`` costs ~0.1 ms a step, the
+shared block ~0.02 ms). The sequence number is written after the data
+(x86 stores are seen in program order; on a weakly ordered CPU the pipe
+wake-up orders the inputs, and the outputs are read only once the worker's
+sequence number matches). Initialization, errors and the stop go over the
+pipe (pickled).
+
 What can be offloaded (checked by :func:`check_offloadable`): a
 controller-side component whose period is at least two loop periods and none
 of whose outputs feed a component of the *same* period under Gauss-Seidel
@@ -104,10 +117,33 @@ def _build_components(scenario_path: str, overrides: dict | None, variant: str |
     return out
 
 
-def _worker_main(conn: Any, scenario_path: str, overrides: dict | None, variant: str | None, names: tuple) -> None:
-    """Process target: build the components, then serve ``init``/``step``/``stop`` requests on ``conn``."""
+# layout of one component's slot in the shared block (float64 words)
+_SEQ_IN, _T, _DT, _SEQ_OUT, _COMPUTE, _STATUS, _HEAD = 0, 1, 2, 3, 4, 5, 6
+
+
+def _slot_sizes(comp: Component) -> tuple[int, int]:
+    return len(comp.input_ports), len(comp.output_ports)
+
+
+def _casts(ports) -> list:
+    """``(index, int or bool)`` for the integer and boolean ports (the shared block holds float64)."""
+    from ..ports import PortType
+
+    return [(i, int if p.type is PortType.INTEGER else bool) for i, p in enumerate(ports)
+            if p.type in (PortType.INTEGER, PortType.BOOLEAN)]
+
+
+def _worker_main(conn: Any, scenario_path: str, overrides: dict | None, variant: str | None, names: tuple,
+                 shm_name: str | None = None) -> None:
+    """Process target: build the components, then serve ``init``/``step``/``stop`` requests on ``conn``.
+
+    Steps arrive as 2 bytes (``0x01``, component index) with their data in
+    the shared block ``shm_name``; everything else is pickled.
+    """
     import gc
     import os
+    import pickle
+    from multiprocessing import shared_memory
 
     try:  # below the loop and the node, whatever the parent runs under
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
@@ -118,12 +154,42 @@ def _worker_main(conn: Any, scenario_path: str, overrides: dict | None, variant:
     except Exception as exc:  # reported to the parent, which raises it
         conn.send(("error", f"building {', '.join(names)}: {type(exc).__name__}: {exc}"))
         return
+    shm = None
+    slots = []
+    if shm_name is not None:
+        shm = shared_memory.SharedMemory(name=shm_name)
+        words = np.ndarray((shm.size // 8,), dtype=np.float64, buffer=shm.buf)
+        off = 0
+        for name in names:
+            nu, ny = _slot_sizes(comps[name])
+            slots.append((comps[name], words[off : off + _HEAD], words[off + _HEAD : off + _HEAD + nu],
+                          words[off + _HEAD + nu : off + _HEAD + nu + ny], _casts(comps[name].input_ports)))
+            off += _HEAD + nu + ny
     conn.send(("ready",))
     perf = time.perf_counter
     gc_frozen = False
     try:
         while True:
-            msg = conn.recv()
+            raw = conn.recv_bytes()
+            if raw[:1] == b"\x01":  # a step, its data in the shared block
+                comp, head, u_in, y_out, casts = slots[raw[1]]
+                t0 = perf()
+                try:
+                    u = u_in.tolist()
+                    for i, cast in casts:
+                        u[i] = cast(u[i])
+                    comp.u[:] = u
+                    t_ns, dt_ns = int(head[_T]), int(head[_DT])
+                    comp.do_step(t_ns, dt_ns)
+                    y_out[:] = [float(v) for v in comp.y]
+                    head[_COMPUTE] = perf() - t0
+                    head[_SEQ_OUT] = head[_SEQ_IN]  # last: the outputs are complete
+                except Exception as exc:
+                    head[_STATUS] = 1.0
+                    conn.send(("error", f"component {comp.name}: step at t={comp.time_ns / 1e9:.9g} s: {type(exc).__name__}: {exc}"))
+                    head[_SEQ_OUT] = head[_SEQ_IN]
+                continue
+            msg = pickle.loads(raw)
             kind = msg[0]
             if kind == "stop":
                 break
@@ -150,6 +216,12 @@ def _worker_main(conn: Any, scenario_path: str, overrides: dict | None, variant:
     except (EOFError, OSError):  # the parent went away
         pass
     finally:
+        if shm is not None:
+            slots = words = comp = head = u_in = y_out = None  # noqa: F841 - release the views before closing
+            try:
+                shm.close()
+            except BufferError:
+                pass
         for c in comps.values():
             try:
                 c.terminate()
@@ -176,15 +248,31 @@ class OffloadWorker:
     def __init__(self, scenario_path: str, overrides: dict | None, variant: str | None, names: Sequence[str],
                  timeout_s: float = 0.1, ctx: Any = None):
         import multiprocessing
+        from multiprocessing import shared_memory
 
         if not timeout_s > 0:
             raise HILError(f"hil.offload_timeout {timeout_s} must be > 0 s")
         ctx = ctx or multiprocessing.get_context("spawn")
         self.names = tuple(names)
         self.timeout_s = float(timeout_s)
+        # the slots' sizes from the components' ports (built here only to be counted)
+        counted = _build_components(scenario_path, overrides, variant, self.names)
+        sizes = [_slot_sizes(c) for c in counted.values()]
+        for c in counted.values():
+            c.terminate()
+        n_words = sum(_HEAD + nu + ny for nu, ny in sizes)
+        self._shm = shared_memory.SharedMemory(create=True, size=8 * max(n_words, 1))
+        self.words = np.ndarray((n_words,), dtype=np.float64, buffer=self._shm.buf)
+        self.words[:] = 0.0
+        self.slots = {}
+        off = 0
+        for i, (name, (nu, ny)) in enumerate(zip(self.names, sizes)):
+            w = self.words
+            self.slots[name] = (i, w[off : off + _HEAD], w[off + _HEAD : off + _HEAD + nu], w[off + _HEAD + nu : off + _HEAD + nu + ny])
+            off += _HEAD + nu + ny
         self._conn, child = ctx.Pipe(duplex=True)
         self.process = ctx.Process(
-            target=_worker_main, args=(child, scenario_path, overrides, variant, self.names),
+            target=_worker_main, args=(child, scenario_path, overrides, variant, self.names, self._shm.name),
             name="hil-offload", daemon=True,
         )
         self.process.start()
@@ -226,6 +314,13 @@ class OffloadWorker:
             self.process.terminate()
             self.process.join(5)
         self._conn.close()
+        self.slots = {}
+        self.words = None
+        try:
+            self._shm.close()
+        except BufferError:  # a stand-in still holds its slot: the mapping goes with the process
+            pass
+        self._shm.unlink()
 
 
 class OffloadedStandIn(Component):
@@ -253,6 +348,13 @@ class OffloadedStandIn(Component):
         self.compute_s: list[float] = []
         self.loop_cost_s: list[float] = []  # send + collect, in the loop's process [s]
         self._cost = 0.0
+        self._seq = 0
+        if self.name not in worker.slots:
+            raise HILError(f"hil.offload: the worker does not host {self.name!r} (it hosts {', '.join(worker.names)})")
+        self._slot = worker.slots[self.name]
+        self._cast = [None] * len(self.output_ports)
+        for i, cast in _casts(self.output_ports):
+            self._cast[i] = cast
 
     def _initialize(self, start_ns: int) -> None:
         w = self.worker
@@ -265,7 +367,12 @@ class OffloadedStandIn(Component):
         if self._pending is not None:  # the runner did not collect: take it now (keeps the order)
             self.collect()
         t0 = time.perf_counter()
-        self.worker.send(("step", self.name, t_ns, dt_ns, list(self.u)))
+        index, head, u_in, _ = self._slot
+        u_in[:] = self.u
+        head[_T], head[_DT] = t_ns, dt_ns
+        self._seq += 1
+        head[_SEQ_IN] = self._seq
+        self.worker._conn.send_bytes(bytes((1, index)))
         self._pending = t_ns + dt_ns
         self.n_steps += 1
         self._cost = time.perf_counter() - t0
@@ -279,23 +386,37 @@ class OffloadedStandIn(Component):
         if self._pending is None:
             return
         w = self.worker
+        _, head, _, y_out = self._slot
         t0 = time.perf_counter()
-        if not w._conn.poll(0.0):
+        if head[_SEQ_OUT] != self._seq:
             self.n_waits += 1
-            msg = w._recv(w.timeout_s, f"the step of {self.name} ending at t={self._pending / 1e9:.9g} s")
+            deadline = t0 + w.timeout_s
+            while head[_SEQ_OUT] != self._seq:
+                if time.perf_counter() > deadline:
+                    raise HILError(
+                        f"hil.offload: the worker did not answer the step of {self.name} ending at "
+                        f"t={self._pending / 1e9:.9g} s within {w.timeout_s:g} s"
+                    )
+                if not w.process.is_alive():
+                    raise HILError(f"hil.offload: the worker ({', '.join(w.names)}) died")
+                time.sleep(0.0001)
             self.max_wait_s = max(self.max_wait_s, time.perf_counter() - t0)
-        else:
-            msg = w._recv(0.0, f"the step of {self.name}")
-        _, name, t_end, y, compute = msg
-        if name != self.name or t_end != self._pending:
-            raise HILError(f"hil.offload: {self.name} expected the step ending at {self._pending} ns, got {name} at {t_end} ns")
-        for port, v in zip(self.output_ports, y):
-            if isinstance(v, float) and not math.isfinite(v):
+        if head[_STATUS]:
+            w._recv(1.0, f"the error of {self.name}")  # raises the worker's message
+        t_end = self._pending
+        y = y_out.tolist()
+        for i, (port, v) in enumerate(zip(self.output_ports, y)):
+            if not math.isfinite(v):
                 raise HILError(f"hil.offload: component {self.name}: output {port.name} = {v} at t={t_end / 1e9:.9g} s")
+            if self._cast[i] is not None:
+                y[i] = self._cast[i](v)
         self.y[:] = y
-        self.compute_s.append(compute)
+        self.compute_s.append(float(head[_COMPUTE]))
         self.loop_cost_s.append(self._cost + time.perf_counter() - t0)
         self._pending = None
+
+    def _terminate(self) -> None:
+        self._slot = None  # release the view of the shared block
 
     def stats(self) -> dict[str, Any]:
         c = np.array(self.compute_s) * 1e6

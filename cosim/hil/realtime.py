@@ -30,8 +30,11 @@ Timing semantics of one cycle ``k`` (period ``T``, scheduled start
    optional supervisor, the watchdog, and clamped to each actuator's ranges
    and the configured limits; the result is sent in step 4 of cycle ``k+1``.
 
-Startup: *enter motor mode* to every joint (retried every 0.1 s) until each
-has answered; then a :class:`~cosim.hil.faults.FaultInjectingBus` is armed
+Startup: a protocol with a ``configure(bus, timeout_s)`` method (CiA 402:
+PDO mapping by SDO, NMT start, state machine to OPERATION ENABLED) is
+configured first; then *enter motor mode* (the protocol's ``enter_frames``) to every joint (retried every 0.1 s) until each
+has answered the same round with feedback younger than half its timeout
+(and, with watched sensor frames, every sensor frame id too); then a :class:`~cosim.hil.faults.FaultInjectingBus` is armed
 (its script's time starts) and cycle 0 starts one period later.
 
 A cycle *misses its deadline* when its work ends after ``t_{k+1}``; cycles
@@ -52,6 +55,7 @@ check.
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import time
@@ -63,6 +67,7 @@ import numpy as np
 
 from ..errors import HILError
 from .bus import check_bus_load
+from .protocols import ProtocolError
 from .protocols.mit import MitCodecError
 
 __all__ = [
@@ -168,6 +173,14 @@ class LoopConfig:
         receive time) rather than by when the loop read it: the age then
         includes transport delays, and a reply stamped before this cycle's
         command is known to answer an older one (counted late).
+    freeze_gc : bool
+        For the run, collect once, freeze the heap (``gc.freeze``) and turn
+        Python's cyclic garbage collector off (a gen-2 collection can stall
+        a cycle for milliseconds; reference counting still frees the
+        loop's acyclic garbage); the previous state is restored after.
+    cpu_affinity : tuple of int or None
+        CPUs to run the loop's process on during the run (``os.sched_setaffinity``,
+        quiet fallback; None: leave as is).
     """
 
     rate_hz: float = 800.0
@@ -184,6 +197,8 @@ class LoopConfig:
     startup_timeout_s: float = 2.0
     record_commands: bool = True
     use_frame_timestamps: bool = True
+    freeze_gc: bool = True
+    cpu_affinity: tuple[int, ...] | None = None
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
 
@@ -261,6 +276,18 @@ def _restore_scheduler(policy: str) -> None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         except (AttributeError, PermissionError, OSError):
             pass
+
+
+def _set_affinity(cpus: tuple[int, ...] | None) -> tuple[int, ...] | None:
+    """Pin this process to ``cpus``; return the previous set (None if not changed)."""
+    if cpus is None:
+        return None
+    try:
+        before = tuple(sorted(os.sched_getaffinity(0)))
+        os.sched_setaffinity(0, set(cpus))
+        return before
+    except (AttributeError, OSError, ValueError):
+        return None
 
 
 def _pct(x: np.ndarray, q: float) -> float:
@@ -394,6 +421,7 @@ class RealTimeLoop:
             "watchdog_trips": 0, "emergency_stops": 0, "sensor_frames": 0,
         }
         self._t0 = 0.0
+        self.cycle = -1  # index of the cycle being run (-1 before cycle 0): the controller may read it
         self._wall_offset = time.time() - time.perf_counter()
         self._replied = np.zeros(n, dtype=bool)
         self._sent_at = np.zeros(n)
@@ -433,7 +461,7 @@ class RealTimeLoop:
             return
         try:
             r = self.protocol.parse_reply(msg.arbitration_id, bytes(msg.data))
-        except MitCodecError:
+        except (MitCodecError, ProtocolError):
             self.counters["rejected_malformed"] += 1
             return
         if r is None:
@@ -441,6 +469,8 @@ class RealTimeLoop:
                 self.counters["sensor_frames"] += 1
             else:
                 self.counters["foreign_frames"] += 1
+            return
+        if not r:  # the first part of a reply that spans frames (CiA 402: TPDO1 before TPDO2)
             return
         j, q, qd, tau, err = r
         if on_time and t_frame < self._sent_at[j]:
@@ -553,12 +583,17 @@ class RealTimeLoop:
         deadline = time.perf_counter() + self.config.startup_timeout_s
         z = np.zeros(self.n)
         frames = self.protocol.enter_frames() if self.config.enter_motor_mode else self.protocol.command_frames(z, z, z, z, z)
-        # a round counts when every joint answered it and no answer is already half a watchdog timeout old
+        # a round counts when every joint answered it and no answer is already half a watchdog
+        # timeout old; with watched sensor frames, the same for every sensor frame id
         max_age = 0.5 * self.config.watchdog.feedback_timeout_s
+        sensor_clock = self.sensor_clock
+        sensor_max_age = 0.5 * (self.config.watchdog.sensor_timeout_s or 0.0)
         fresh = lambda: (  # noqa: E731
             self.fb.valid.all()
             and bool(np.all(self.fb.t_received >= t_round))
             and bool(np.all(time.perf_counter() - self.fb.t_received < max_age))
+            and (sensor_clock is None or (
+                sensor_clock() >= t_round and time.perf_counter() - sensor_clock() < sensor_max_age))
         )
         while True:
             self.fb.valid[:] = False
@@ -575,6 +610,11 @@ class RealTimeLoop:
                 pass
             if time.perf_counter() >= deadline:
                 missing = [m for j, m in enumerate(self.protocol.motor_ids) if not self.fb.valid[j]]
+                if not missing and sensor_clock is not None:
+                    raise HILError(
+                        f"real-time loop: no fresh sensor frames within {self.config.startup_timeout_s} s "
+                        f"(every sensor frame id must arrive with the replies, younger than {sensor_max_age:g} s)"
+                    )
                 raise HILError(f"real-time loop: motors {missing} did not answer within {self.config.startup_timeout_s} s")
         self.counters["replies_late"] = 0
 
@@ -594,7 +634,16 @@ class RealTimeLoop:
         tripped = np.zeros(n_cycles, dtype=bool)
         sent = {k: np.full((n_cycles, n), np.nan) for k in ("position", "velocity", "kp", "kd", "torque")} if cfg.record_commands else None
         scheduler = try_realtime_priority(cfg.realtime_priority)
+        affinity = _set_affinity(cfg.cpu_affinity)
+        gc_was_enabled = gc.isenabled()
+        if cfg.freeze_gc:
+            gc.collect()
+            gc.freeze()
+            gc.disable()
         try:
+            configure = getattr(self.protocol, "configure", None)
+            if callable(configure):  # e.g. CiA 402: SDO set-up, NMT start, OPERATION ENABLED
+                configure(self.bus, self.config.startup_timeout_s)
             self._startup()
             arm = getattr(self.bus, "arm", None)
             if callable(arm):  # a fault-injecting bus: its script starts with the run
@@ -606,6 +655,7 @@ class RealTimeLoop:
             sleep, spin = time.sleep, cfg.spin_s
             k = 0
             while k < n_cycles:
+                self.cycle = k
                 t_k = t0 + k * T
                 rem = t_k - time.perf_counter()
                 if rem > spin:
@@ -654,6 +704,12 @@ class RealTimeLoop:
                 self._send(self.protocol.exit_frames())
         finally:
             _restore_scheduler(scheduler)
+            if cfg.freeze_gc:
+                gc.unfreeze()
+                if gc_was_enabled:
+                    gc.enable()
+            if affinity is not None:
+                _set_affinity(affinity)
         return LoopResult(
             n_cycles=n_cycles, period_s=T, scheduler=scheduler, bus_load=self.bus_load, lateness=lateness,
             compute=compute, work_end=work_end, round_trip=rtt, missed=missed, tripped=tripped,

@@ -11,6 +11,10 @@ side) and how its joints map to actuators::
     rate_hz = 800
     feedback_timeout = 0.01    # watchdog [s]
     safe_state = "damping"     # or "torque_off"
+    sensor_timeout = 0.01      # sensor-frame watchdog [s] (default: feedback_timeout)
+    offload = ["interaction"]  # slow controller-side components in a worker process (cosim.hil.offload)
+    offload_timeout = 0.1      # [s] longest wait for a late worker step
+    protocol = "mit"           # actuator protocol by name (cosim.hil.protocols); [hil.protocol_options]
 
 Several components can make up the plant side (a robot and the simulated
 person wearing it): ``plant = ["plant", "person"]``; the **first** is the
@@ -85,6 +89,7 @@ __all__ = ["HILSpec", "run_hil", "ScenarioJointPlant"]
 HIL_KEYS = {
     "plant", "joints", "motor_ids", "model", "rate_hz", "feedback_timeout", "safe_state", "command_timeout",
     "sensor_frames", "sensor_base_id", "plant_clock", "sensor_timeout", "offload", "offload_timeout",
+    "protocol", "protocol_options",
 }
 
 
@@ -105,6 +110,8 @@ class HILSpec:
     sensor_timeout: float | None = None
     offload: tuple[str, ...] = ()
     offload_timeout: float = 0.1
+    protocol: str = "mit"
+    protocol_options: tuple[tuple[str, Any], ...] = ()
 
     @classmethod
     def from_scenario(cls, scn: Scenario) -> "HILSpec":
@@ -150,13 +157,44 @@ class HILSpec:
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0):
                 raise ScenarioError(f"{where}.{k} = {v!r}: expected a time > 0 s")
         feedback_timeout = float(raw.get("feedback_timeout", 0.01))
+        from .protocols import known_protocols
+
+        protocol = raw.get("protocol", "mit")
+        if protocol not in known_protocols():
+            raise ScenarioError(f"{where}.protocol = {protocol!r}: known actuator protocols: {', '.join(known_protocols())}")
+        popts = raw.get("protocol_options", {})
+        if not isinstance(popts, dict):
+            raise ScenarioError(f"{where}.protocol_options = {popts!r}: expected a table")
         return cls(
             plants[0], joints, ids, raw.get("model", "AK10-9"), float(raw.get("rate_hz", 800.0)),
             feedback_timeout, raw.get("safe_state", "damping"),
             float(raw.get("command_timeout", 0.05)), plants, bool(raw.get("sensor_frames", False)),
             int(raw.get("sensor_base_id", 0x200)), raw.get("plant_clock", "wall"),
             float(raw.get("sensor_timeout", feedback_timeout)), tuple(offload), float(raw.get("offload_timeout", 0.1)),
+            protocol, tuple(sorted(popts.items())),
         )
+
+
+class _DeferredCSVSink(CSVSink):
+    """A CSV sink that keeps the rows' numbers during the run and formats them at the end.
+
+    Formatting a row (``repr`` of every value) costs ~40 us; in the real-time
+    loop it falls in the cycles that record (with an 80 Hz record interval,
+    the same cycles as an 80 Hz layer's step).
+    """
+
+    def __init__(self, path) -> None:
+        super().__init__(path, flush_every=1 << 40)
+        self._raw: list[tuple[int, list]] = []
+
+    def write(self, t_ns: int, values: list[float]) -> None:
+        self._raw.append((t_ns, values))
+
+    def close(self) -> None:
+        for t_ns, values in self._raw:
+            super().write(t_ns, values)
+        self._raw = []
+        super().close()
 
 
 class _ListSink:
@@ -449,6 +487,23 @@ def _run_hil(
     from .sensors import SensorFrameCodec, SensorFrameReceiver
     from .trace import TraceRecorder
 
+    protocol_options = {"model": spec.model, "motor_ids": spec.motor_ids}
+    if spec.protocol == "mit":
+        protocol = MitProtocol(**protocol_options, **dict(spec.protocol_options))
+    else:  # a registered protocol by name (e.g. cia402: node ids = motor_ids)
+        from .protocols import get_protocol
+
+        if bus == "virtual":
+            raise HILError(
+                f"scenario {scn.label}: hil.protocol = {spec.protocol!r}: the virtual node speaks the MIT protocol only; "
+                "run it against drives on a bus file (--bus BUS.toml)"
+            )
+        key = "node_ids" if spec.protocol == "cia402" else "motor_ids"
+        try:
+            protocol = get_protocol(spec.protocol, **{key: spec.motor_ids}, **dict(spec.protocol_options))
+        except TypeError as exc:
+            raise HILError(f"scenario {scn.label}: hil.protocol_options for {spec.protocol!r}: {exc}") from exc
+
     # what the controller side receives, per plant-side component
     used: dict[str, list[str]] = {}
     for c in feedback + sensors:
@@ -497,14 +552,14 @@ def _run_hil(
         ) if spec.sensor_frames else ()
     if stand_ins:
         check_offloadable(ctrl, spec.offload, period_ns, scn.method, scn.label)
-    # rows are written at the end (a flush during the loop costs a cycle)
-    sink = CSVSink(out / "results.csv", flush_every=1 << 40)
+    # rows are formatted and written at the end (a flush during the loop costs a cycle)
+    sink = _DeferredCSVSink(out / "results.csv")
     master = Master(ctrl, method=scn.method, record=record, record_interval_ns=scn.record.interval_ns, sink=sink)
     n_ticks = stop_ns // period_ns
     src = sources.get(spec.plant)
     fb_map = [(src.output_index[p], allowed_out[p]) for p in used.get(spec.plant, ()) if p in allowed_out] if src else []
     cmd_map = [(full.components[c.src].y, full.components[c.src].output_index[c.src_port], allowed_in[c.dst_port]) for c in commands]
-    state = {"k": 0, "cmd": np.zeros(len(spec.joints)), "error": None, "caught_up": 0, "first_ticks_s": [], "slow": []}
+    state = {"k": 0, "cmd": np.zeros(len(spec.joints)), "error": None, "caught_up": 0, "first_ticks_s": [], "slow": [], "loop": None}
 
     codec = None
     sensor_slots: list[tuple[list, int]] = []
@@ -542,8 +597,10 @@ def _run_hil(
         # the controller catches up with the wall clock (the node's plant follows it)
         target = 1 if t <= 0.0 or not max_catch_up else min(n_ticks, int(t / period_s) + 2, state["k"] + 1 + max_catch_up)
         t_call = _time.perf_counter()
-        if t > 0.0:  # whether a slower component is due in this cycle (for the statistics)
-            state["slow"].append(slow_every is not None and any((state["k"] + i) % slow_every == 0 for i in range(target - state["k"])))
+        if t > 0.0 and slow_every is not None and state["loop"] is not None:
+            # cycles in which a slower component steps (for the statistics)
+            if any((state["k"] + i) % slow_every == 0 for i in range(max(1, target - state["k"]))):
+                state["slow"].append(state["loop"].cycle)
         try:
             while True:
                 if stand_ins:  # offloaded steps' outputs, before the tick that publishes them
@@ -579,8 +636,6 @@ def _run_hil(
         raise HILError(f"scenario {scn.label}: controller-side base tick {master.base_ns} ns is not the loop period {period_ns} ns")
     init_s = _time.perf_counter() - t_init
 
-    protocol_options = {"model": spec.model, "motor_ids": spec.motor_ids}
-    protocol = MitProtocol(**protocol_options)
     node = None
     node_stats: dict = {}
     if bus == "virtual":
@@ -629,6 +684,7 @@ def _run_hil(
             extra_frames=codec.frames_per_cycle() if codec is not None else (),
             sensor_clock=receiver.oldest_frame_time if receiver is not None else None,
         )
+        state["loop"] = loop
         if spec.plant_clock == "commands":
             # skipped cycles cost ticks here: run on until the controller has taken them all
             result = loop.run(1.5 * n_ticks / spec.rate_hz + 1.0, until=lambda: state["k"] >= n_ticks or state["error"] is not None)
@@ -637,8 +693,8 @@ def _run_hil(
         stats = result.summary()
         if slow_every is not None:
             slow = np.zeros(result.n_cycles, dtype=bool)
-            flags = np.array(state["slow"][: result.n_cycles], dtype=bool)
-            slow[: flags.size] = flags
+            idx = np.array(state["slow"], dtype=int)
+            slow[idx[(idx >= 0) & (idx < result.n_cycles)]] = True
             miss, comp = result.missed[: result.n_cycles], result.compute[: result.n_cycles]
             stats["slow_cycles"] = int(slow.sum())
             stats["slow_cycle_deadline_miss_pct"] = 100.0 * float(miss[slow].mean()) if slow.any() else 0.0

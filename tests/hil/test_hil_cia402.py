@@ -1,17 +1,24 @@
-"""CiA 402: the unmodified canopen master configures, enables and drives a simulated drive in CST mode."""
+"""CiA 402: the unmodified canopen master configures, enables and drives a simulated drive in CST mode;
+the protocol by name ("cia402") in the real-time loop drives two simulated drives over the virtual bus."""
 
 import multiprocessing
+import struct
 import time
 
 import can
 import canopen
+import numpy as np
+import pytest
 from canopen.objectdictionary import import_od
 from canopen.profiles.p402 import BaseNode402
 from numpy.testing import assert_allclose
 
-from cosim.hil.bus import BusConfig, open_bus
+from cosim.hil.bus import BusConfig, bus_load, open_bus
 from cosim.hil.cia402 import CIA402_EDS, INCREMENTS_PER_RAD, SimulatedCia402Drive, build_drive_od, run_cia402_drive
 from cosim.hil.hub import start_hub_process
+from cosim.hil.protocols import ProtocolError, get_protocol, known_protocols
+from cosim.hil.protocols.cia402_protocol import Cia402FrameError, Cia402Protocol, SdoAbortError
+from cosim.hil.realtime import LoopConfig, RealTimeLoop, WatchdogConfig
 
 
 def _configure_and_enable(master, node_id=1):
@@ -129,3 +136,107 @@ def test_drive_in_its_own_process_over_the_virtual_bus():
         hub_stop.set()
         hub_proc.join(10)
     assert result["state"] == "SWITCH ON DISABLED" and result["sync_count"] > 20
+
+
+# ------------------------------------------------------- the protocol in the loop
+
+
+def test_cia402_is_in_the_protocol_registry():
+    assert {"mit", "cia402"} <= set(known_protocols())
+    proto = get_protocol("cia402", node_ids=(3, 4), rated_torque=[5.0, 10.0], max_torque_per_mille=800)
+    assert isinstance(proto, Cia402Protocol) and proto.n_joints == 2
+    assert_allclose(proto.torque_max, [4.0, 8.0])
+    with pytest.raises(ProtocolError, match="unknown actuator protocol 'canopen'; known: .*cia402.*mit"):
+        get_protocol("canopen")
+    with pytest.raises(ProtocolError, match="node id 200 must be in 1..127"):
+        Cia402Protocol(node_ids=(200,))
+    with pytest.raises(ProtocolError, match=r"rated_torque \[1.0, -2.0\] must be > 0 N.m"):
+        Cia402Protocol(node_ids=(1, 2), rated_torque=[1.0, -2.0])
+
+
+def test_cia402_frames_exact_and_clamped():
+    proto = Cia402Protocol(node_ids=(1, 2), rated_torque=10.0, max_torque_per_mille=500)
+    z = np.zeros(2)
+    frames = proto.command_frames(z, z, z, z, np.array([2.5, -99.0]))
+    # RPDO1 of each drive (controlword 0x0F, per-mille torque: 2.5 N.m of 10 = 250; -99 N.m clamped to -500), then SYNC
+    assert frames == [(0x201, struct.pack("<Hh", 0x0F, 250)), (0x202, struct.pack("<Hh", 0x0F, -500)), (0x080, b"")]
+    assert proto.command_frames(z, z, z, z, np.array([np.nan, 0.0]))[0] == (0x201, struct.pack("<Hh", 0x0F, 0))
+    assert proto.exit_frames() == [(0x201, bytes([0x02, 0, 0, 0])), (0x202, bytes([0x02, 0, 0, 0]))]
+    # TPDO1 (statusword, torque actual) is kept; TPDO2 (position, velocity) completes the feedback
+    assert proto.parse_reply(0x182, struct.pack("<Hh", 0x27, -120)) == ()
+    j, q, qd, tau, err = proto.parse_reply(0x282, struct.pack("<ii", 12_345, -20_000))
+    assert (j, err) == (1, 0)
+    assert_allclose([q, qd, tau], [1.2345, -2.0, -1.2])
+    proto.parse_reply(0x181, struct.pack("<Hh", 0x08, 0))  # FAULT: the feedback carries the statusword as error
+    assert proto.parse_reply(0x281, bytes(8))[4] == 0x08
+    assert proto.parse_reply(0x183, bytes(8)) is None and proto.parse_reply(0x701, bytes(1)) is None
+    with pytest.raises(Cia402FrameError, match="TPDO2 0x281: 6 bytes, expected 8"):
+        proto.parse_reply(0x281, bytes(6))
+    assert proto.node_of(0x282, b"") == 2 and proto.node_of(0x080, b"") == 0 and proto.node_of(0x701, b"") == 1
+    # bus load: per drive 4 + 4 + 8 byte frames, one SYNC per cycle
+    assert_allclose(bus_load(proto.frames_per_cycle(), 800.0, 1_000_000), 800 * (2 * (95 + 95 + 135) + 55) / 1e6)  # 0 bytes: 34 + 13 + 8 stuff bits
+
+
+class _TorquePD:
+    def __init__(self):
+        self.seen = []
+
+    def __call__(self, t, fb):
+        self.seen.append((fb.q.copy(), fb.age.copy()))
+        return 10.0 * (np.array([0.3, -0.2]) - fb.q) - 1.0 * fb.qd
+
+
+def test_loop_drives_two_simulated_cia402_drives_over_the_virtual_bus():
+    """The real-time loop at 400 Hz, CiA 402 by name: SDO set-up, then RPDO + SYNC out, TPDOs back."""
+    ctx = multiprocessing.get_context("spawn")
+    hub_proc, hub_stop, port = start_hub_process(ctx)
+    cfg = BusConfig.socketcand(port)
+    stop, ready, stats = ctx.Event(), ctx.Event(), ctx.Queue()
+    proc = ctx.Process(target=run_cia402_drive, args=(cfg, stop, ready, (1, 2), stats), daemon=True)
+    proc.start()
+    bus = None
+    try:
+        assert ready.wait(30.0)
+        bus = open_bus(cfg)
+        proto = get_protocol("cia402", node_ids=(1, 2), rated_torque=10.0)
+        ctrl = _TorquePD()
+        loop = RealTimeLoop(bus, proto, ctrl, LoopConfig(
+            rate_hz=400.0, realtime_priority=None, watchdog=WatchdogConfig(feedback_timeout_s=0.25, safe_state="torque_off"),
+        ))
+        r = loop.run(0.75)
+    finally:
+        if bus is not None:
+            bus.shutdown()
+        stop.set()
+        drives = stats.get(timeout=20)
+        proc.join(10)
+        hub_stop.set()
+        hub_proc.join(10)
+    c = r.counters
+    assert r.n_cycles == 300 and c["watchdog_trips"] == 0
+    # a TPDO2 from each drive at every SYNC: within the receive window mostly, the rest in the next
+    # cycle (the simulated drive answers from canopen's listener thread on a shared machine)
+    assert c["replies_on_time"] >= 0.5 * 2 * r.n_cycles
+    assert c["replies_on_time"] + c["replies_late"] >= 0.9 * 2 * r.n_cycles
+    assert c["rejected_malformed"] == 0 and c["send_errors"] == 0
+    # every cycle sent RPDO1 x 2 + SYNC; the drives counted the SYNCs (startup and set-up included)
+    assert c["frames_sent"] >= 3 * r.n_cycles
+    assert all(d["sync_count"] >= r.n_cycles for d in drives)
+    # the drives turned toward the PD's targets (feedback returned) and the torques arrived
+    assert_allclose(loop.fb.q, [0.3, -0.2], atol=0.08)
+    assert_allclose([d["q"] for d in drives], loop.fb.q, atol=0.02)
+    sent = r.sent["torque"][: r.n_cycles]
+    sent = sent[~np.isnan(sent[:, 0])]
+    assert np.all(np.abs(sent) <= 10.0 + 1e-12)
+    assert_allclose(sent[0], [3.0, -2.0], atol=0.05)  # the first command, from the drives at rest: 10 N.m/rad x (0.3, -0.2) rad
+    # the exit sequence: zero torque, then quick stop
+    assert all(d["target_torque"] == 0 and d["state"] == "QUICK STOP ACTIVE" for d in drives)
+
+
+def test_cia402_configure_reports_a_silent_drive():
+    a = can.Bus(interface="virtual", channel="hil-cia402-silent", ignore_config=True)
+    try:
+        with pytest.raises(SdoAbortError, match=r"CiA 402 drive 5: SDO write 0x1400:1: no answer within 0.05 s"):
+            Cia402Protocol(node_ids=(5,), sdo_timeout_s=0.05).configure(a)
+    finally:
+        a.shutdown()

@@ -71,3 +71,12 @@ def test_scenario_without_hil_table(tmp_path, capsys):
     rc = main(["hil", str(ROOT / "scenarios" / "msd-pd.toml"), "--out", str(tmp_path)])
     assert rc == 2
     assert "has no [hil] table" in capsys.readouterr().err
+
+
+def test_protocol_chosen_by_name_in_the_hil_table(tmp_path):
+    from cosim.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"hil.protocol = 'canbus': known actuator protocols: cia402, mit"):
+        run_hil(SCN, tmp_path / "a", overrides={"hil.protocol": "canbus"})
+    with pytest.raises(HILError, match=r"hil.protocol = 'cia402': the virtual node speaks the MIT protocol only"):
+        run_hil(SCN, tmp_path / "b", overrides={"hil.protocol": "cia402", "hil.protocol_options": {"rated_torque": 20.0}})

@@ -98,3 +98,18 @@ def test_worker_errors_are_reported_with_the_component():
     finally:
         worker.close()
     assert not worker.process.is_alive()
+
+
+def test_non_finite_output_of_the_worker_is_refused_with_its_name():
+    worker = OffloadWorker(SCN, None, None, ["interaction"], timeout_s=5.0)
+    try:
+        system, _ = build_system(load_scenario(SCN))
+        stand_in = offloaded_stand_in(system.components["interaction"], worker)
+        stand_in.initialize(0)
+        stand_in.u[2] = float("nan")  # ref_x: des_x = ref_x + deformation
+        stand_in.do_step(0, stand_in.period_ns)
+        with pytest.raises(HILError, match=r"hil.offload: component interaction: output des_x = nan at t=0.0125 s"):
+            stand_in.collect()
+        stand_in.terminate()
+    finally:
+        worker.close()

@@ -7,6 +7,12 @@ one imports only its module; packages add protocols through the
 ones.
 
 >>> proto = get_protocol("mit", model="AK80-9", motor_ids=(1, 2))
+>>> drives = get_protocol("cia402", node_ids=(1, 2), rated_torque=10.0)
+
+Built-ins: ``mit`` (:class:`~cosim.hil.protocols.mit_protocol.MitProtocol`,
+MIT mini-cheetah frames) and ``cia402``
+(:class:`~cosim.hil.protocols.cia402_protocol.Cia402Protocol`, CANopen CiA
+402 drives in cyclic synchronous torque mode over PDOs and SYNC).
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ class ProtocolError(HILError, ValueError):
 
 _BUILTINS: dict[str, str | Callable[..., Any]] = {
     "mit": "cosim.hil.protocols.mit_protocol:MitProtocol",
+    "cia402": "cosim.hil.protocols.cia402_protocol:Cia402Protocol",
 }
 
 
