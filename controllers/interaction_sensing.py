@@ -31,7 +31,7 @@ import numpy as np
 
 from .errors import ControllerParameterError
 
-__all__ = ["CuffGeometry", "interaction_from_cuffs"]
+__all__ = ["CuffGeometry", "interaction_from_cuffs", "interaction_from_cuff_forces"]
 
 
 @dataclass(frozen=True)
@@ -70,12 +70,54 @@ class CuffGeometry:
 
 
 def interaction_from_cuffs(geo: CuffGeometry, q_hip: float, q_knee: float, f_thigh: np.ndarray, f_calf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Joint interaction torque [N.m] and ankle-equivalent force [N] in H."""
+    """Joint interaction torque [N.m] and ankle-equivalent force [N] in H.
+
+    Parameters
+    ----------
+    geo : CuffGeometry
+    q_hip, q_knee : float
+        Joint angles [rad].
+    f_thigh, f_calf : array_like, shape (2,)
+        Cuff forces in H [N].
+
+    Returns
+    -------
+    tau : ndarray, shape (2,)
+        Hip and knee interaction torque [N.m].
+    force : ndarray, shape (2,)
+        Ankle-equivalent force in H [N].
+    """
+    tau_hip, tau_knee, fx, fy = interaction_from_cuff_forces(
+        geo, q_hip, q_knee, f_thigh[0], f_thigh[1], f_calf[0], f_calf[1]
+    )
+    return np.array([tau_hip, tau_knee]), np.array([fx, fy])
+
+
+def interaction_from_cuff_forces(
+    geo: CuffGeometry, q_hip: float, q_knee: float, f_thigh_x: float, f_thigh_y: float, f_calf_x: float,
+    f_calf_y: float,
+) -> tuple[float, float, float, float]:
+    """:func:`interaction_from_cuffs` on scalars, for the 800 Hz path (no arrays built).
+
+    Parameters
+    ----------
+    geo : CuffGeometry
+    q_hip, q_knee : float
+        Joint angles [rad].
+    f_thigh_x, f_thigh_y, f_calf_x, f_calf_y : float
+        Cuff forces in H [N].
+
+    Returns
+    -------
+    tuple of float
+        ``(tau_hip, tau_knee, F_x, F_y)``: interaction torques [N.m] and
+        the ankle-equivalent force in H [N].
+    """
     c1, s1 = math.cos(q_hip), math.sin(q_hip)
     c12, s12 = math.cos(q_hip - q_knee), math.sin(q_hip - q_knee)
     L1, L2, dt, dc = geo.thigh_length, geo.shank_length, geo.cuff_thigh, geo.cuff_calf
-    tau_hip = dt * (c1 * f_thigh[0] + s1 * f_thigh[1]) + (L1 * c1 + dc * c12) * f_calf[0] + (L1 * s1 + dc * s12) * f_calf[1]
-    tau_knee = -dc * (c12 * f_calf[0] + s12 * f_calf[1])
+    tau_hip = dt * (c1 * f_thigh_x + s1 * f_thigh_y) + (L1 * c1 + dc * c12) * f_calf_x + (L1 * s1 + dc * s12) * f_calf_y
+    tau_knee = -dc * (c12 * f_calf_x + s12 * f_calf_y)
     # F = J (J^T J + lambda^2 I)^-1 tau, the 2x2 solve written out (this runs at 800 Hz)
     j00, j01, j10, j11 = L1 * c1 + L2 * c12, -L2 * c12, L1 * s1 + L2 * s12, -L2 * s12
     lam2 = geo.damping * geo.damping
@@ -85,4 +127,4 @@ def interaction_from_cuffs(geo: CuffGeometry, q_hip: float, q_knee: float, f_thi
     det = max(a00 * a11 - a01 * a01, 1e-18)  # lambda = 0 at the straight knee: keep it finite
     z0 = (a11 * tau_hip - a01 * tau_knee) / det
     z1 = (a00 * tau_knee - a01 * tau_hip) / det
-    return np.array([tau_hip, tau_knee]), np.array([j00 * z0 + j01 * z1, j10 * z0 + j11 * z1])
+    return tau_hip, tau_knee, j00 * z0 + j01 * z1, j10 * z0 + j11 * z1

@@ -13,8 +13,10 @@ for ``wllrr4``):
   limit stops in one connector only with its bristle friction model, whose
   sticking stiffness an explicit solver would have to resolve); the motor
   torque input is saturated at the URDF effort limit and held over the step;
-* optionally the **human leg**: thigh and shank+foot as a second kinematic
-  tree with its own hip joint at the robot's hip point, tied to the robot
+* optionally the **human leg**: thigh and shank+foot as further links of
+  the same ``ObjectKinematicTree`` (a second root, with its own hip joint at
+  the robot's hip point; one tree evaluates faster than two and takes one
+  force vector, with the same arithmetic), tied to the robot
   links by **cuffs**: a linear spring-damper between the robot brace point
   and the point of the human segment that coincides with it in the initial
   pose (stiffness and damping as parameters). The cuff force is the robot's
@@ -23,13 +25,19 @@ for ``wllrr4``):
 
 Cuff and contact forces are computed in Python once per substep
 (``PreStepUserFunction``), from the state at the start of the substep, and
-held over it as generalized forces (``jointForceVector``) on both trees.
+held over it as generalized forces (``jointForceVector``) on the tree.
 Exudyn's ``CartesianSpringDamper`` between kinematic-tree markers would
 evaluate them at every RK stage but costs about 30 us per connector per
 1/800 s step here (marker Jacobians through the tree), which breaks the
 50 us budget; the held force is a first-order coupling, stable while
 ``omega h`` stays small (cuff stiffness 5e3 N/m, h = 625 us: omega h ~ 0.03).
 Raise ``substeps`` for very stiff cuffs or contact.
+
+Cost per step (issue 8): the forces computed for the outputs at the end of
+a step are the ones the first substep of the next step needs (same state),
+so they are reused there; Exudyn evaluates end-of-step accelerations (the
+``qdd`` outputs) only after the last substep. Both leave every result bit
+for bit unchanged (``tests/plant/test_plant_step_path.py``).
 
 The core is :class:`LegPlant` (frozen :class:`LegPlantConfig` in, arrays
 out); the components :class:`LLRR2Plant`, :class:`LLRR2HumanPlant`,
@@ -405,29 +413,47 @@ class LegPlant:
         self.SC = exu.SystemContainer()
         self.mbs = mbs = self.SC.AddSystem()
         g = [0.0, -cfg.gravity, 0.0]
-        # ---- robot tree
+        # ---- one kinematic tree: the robot's links, then (with the human) the human segments as
+        # further roots. Same ODE2 layout and arithmetic as two trees, but one object to evaluate
+        # per RK stage and one jointForceVector to write per substep.
         eye = np.eye(3)
+        coords0, coords0_t = list(self.sign * q0), list(self.sign * qd0)
+        parents = [robot.parent_index(j) for j in robot.joints]
+        offsets = [list(j.origin) for j in robot.joints]
+        inertias = [np.array(robot.links[j.child].inertia) for j in robot.joints]
+        coms = [list(robot.links[j.child].com) for j in robot.joints]
+        masses = [robot.links[j.child].mass for j in robot.joints]
+        if cfg.human is not None:
+            hs = cfg.human
+            for k, leg in enumerate(self.legs):
+                coords0 += [float(q0[leg.hip]), float(-q0[leg.knee])]
+                coords0_t += [float(qd0[leg.hip]), float(-qd0[leg.knee])]
+                offsets += [list(leg.origin), [0.0, -hs.thigh_length, 0.0]]
+                parents += [-1, n + 2 * k]
+                coms += [[0.0, -hs.thigh_com, 0.0], [0.0, -hs.shank_com, 0.0]]
+                inertias += [eye * hs.thigh_inertia, eye * hs.shank_inertia]
+                masses += [hs.thigh_mass, hs.shank_mass]
+        nc = len(coords0)
         self.robot_node = mbs.AddNode(
             NodeGenericODE2(
-                referenceCoordinates=[0.0] * n,
-                initialCoordinates=list(self.sign * q0),
-                initialCoordinates_t=list(self.sign * qd0),
-                numberOfODE2Coordinates=n,
+                referenceCoordinates=[0.0] * nc,
+                initialCoordinates=coords0,
+                initialCoordinates_t=coords0_t,
+                numberOfODE2Coordinates=nc,
             )
         )
-        parents = [robot.parent_index(j) for j in robot.joints]
         self.robot_tree = mbs.AddObject(
             ObjectKinematicTree(
                 nodeNumber=self.robot_node,
-                jointTypes=[exu.JointType.RevoluteZ] * n,
+                jointTypes=[exu.JointType.RevoluteZ] * nc,
                 linkParents=parents,
-                jointTransformations=exu.Matrix3DList([eye] * n),
-                jointOffsets=exu.Vector3DList([list(j.origin) for j in robot.joints]),
-                linkInertiasCOM=exu.Matrix3DList([np.array(robot.links[j.child].inertia) for j in robot.joints]),
-                linkCOMs=exu.Vector3DList([list(robot.links[j.child].com) for j in robot.joints]),
-                linkMasses=[robot.links[j.child].mass for j in robot.joints],
+                jointTransformations=exu.Matrix3DList([eye] * nc),
+                jointOffsets=exu.Vector3DList(offsets),
+                linkInertiasCOM=exu.Matrix3DList(inertias),
+                linkCOMs=exu.Vector3DList(coms),
+                linkMasses=masses,
                 gravity=g,
-                jointForceVector=[0.0] * n,
+                jointForceVector=[0.0] * nc,
                 visualization={"show": False, "showLinks": False, "showJoints": False, "color": [-1.0] * 4,
                                "graphicsDataList": []},
             )
@@ -475,12 +501,16 @@ class LegPlant:
         self._motor_c: list[float] = [0.0] * n  # motor torques, Exudyn coordinates
         self._sign_list = self.sign.tolist()
         self._effort_list = self.effort.tolist()
-        self._force_robot: list[float] = [0.0] * n
-        self._force_human: list[float] = [0.0] * n
         self.contact = cfg.contact
         self._obstacles = () if cfg.contact is None else tuple(o for o in cfg.contact.obstacles if o.height > 0.0)
+        if cfg.contact is not None:  # plain floats for contact_forces (hot path); -mu, v_eps^2: same roundings
+            c = cfg.contact
+            yg = -c.ground_height
+            self._contact_constants = (c.stiffness, c.damping, -c.friction_coefficient,
+                                       c.slip_velocity * c.slip_velocity, yg, c.walking_speed)
+            self._obstacle_boxes = tuple((o.x, o.length, yg + o.height) for o in self._obstacles)
         if cfg.human is not None:
-            self._build_human(q0, qd0, g)
+            self._build_human(q0, qd0)
             self._interaction_constants()
             mbs.SetPreStepUserFunction(self._pre_step)
         mbs.Assemble()
@@ -499,44 +529,21 @@ class LegPlant:
         self.solver = exu.MainSolverExplicit()
         self.solver.InitializeSolver(mbs, ss)
         self.sd = mbs.systemData
+        self._it = self.solver.it  # attribute chains through pybind cost a microsecond each
+        self._explicit = ss.timeIntegration.explicit
+        # end-of-step accelerations only after the last substep; needs the pre-step function
+        self._toggle_end_accelerations = cfg.human is not None and cfg.substeps > 1
+        self._t_last_substep = math.inf  # substeps ending after this time turn them on (set per advance)
         self.time = 0.0
         self._t_step_end = 0.0  # end time of the last substep (the next one starts there)
         self._qdd0: np.ndarray | None = None
+        self._parts: list | None = None  # cuff and contact terms from end_of_step() at the current state ...
+        self._parts_time = 0.0  # ... and time
 
     # ------------------------------------------------------------ human part
-    def _build_human(self, q0: np.ndarray, qd0: np.ndarray, g: list[float]) -> None:
+    def _build_human(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         cfg, mbs, hs = self.config, self.mbs, self.config.human
         assert hs is not None
-        nl = 2 * len(self.legs)
-        hq0, hqd0, offsets, parents, coms, inertias, masses = [], [], [], [], [], [], []
-        for k, leg in enumerate(self.legs):
-            hq0 += [q0[leg.hip], -q0[leg.knee]]
-            hqd0 += [qd0[leg.hip], -qd0[leg.knee]]
-            offsets += [list(leg.origin), [0.0, -hs.thigh_length, 0.0]]
-            parents += [-1, 2 * k]
-            coms += [[0.0, -hs.thigh_com, 0.0], [0.0, -hs.shank_com, 0.0]]
-            inertias += [np.eye(3) * hs.thigh_inertia, np.eye(3) * hs.shank_inertia]
-            masses += [hs.thigh_mass, hs.shank_mass]
-        self.human_node = mbs.AddNode(
-            NodeGenericODE2(referenceCoordinates=[0.0] * nl, initialCoordinates=hq0, initialCoordinates_t=hqd0,
-                            numberOfODE2Coordinates=nl)
-        )
-        self.human_tree = mbs.AddObject(
-            ObjectKinematicTree(
-                nodeNumber=self.human_node,
-                jointTypes=[exu.JointType.RevoluteZ] * nl,
-                linkParents=parents,
-                jointTransformations=exu.Matrix3DList([np.eye(3)] * nl),
-                jointOffsets=exu.Vector3DList(offsets),
-                linkInertiasCOM=exu.Matrix3DList(inertias),
-                linkCOMs=exu.Vector3DList(coms),
-                linkMasses=masses,
-                gravity=g,
-                jointForceVector=[0.0] * nl,
-                visualization={"show": False, "showLinks": False, "showJoints": False, "color": [-1.0] * 4,
-                               "graphicsDataList": []},
-            )
-        )
         robot = cfg.robot
         k_c, d_c = float(cfg.cuff_stiffness), float(cfg.cuff_damping)
         self.human_attach = []
@@ -618,25 +625,24 @@ class LegPlant:
         tuple
             ``(grf_x, grf_y, obstacle_fx, obstacle_fy, clearance)``.
         """
-        c = self.contact
-        assert c is not None
-        k, d, mu, veps = c.stiffness, c.damping, c.friction_coefficient, c.slip_velocity
-        yg = -c.ground_height
-        vslip = vx + c.walking_speed  # foot velocity relative to the ground
+        if self.contact is None:
+            raise ParameterError("plant: contact_forces() needs a contact model (ContactParameters)")
+        k, d, nmu, veps2, yg, speed = self._contact_constants
+        sqrt = math.sqrt
+        vslip = vx + speed  # foot velocity relative to the ground
         gx = gy = ox = oy = 0.0
         pen = yg - py
         if pen > 0.0:
             gy = k * pen - d * vy
             if gy < 0.0:
                 gy = 0.0
-            gx = -mu * gy * vslip / math.sqrt(vslip * vslip + veps * veps)
-        shift = c.walking_speed * t
+            gx = nmu * gy * vslip / sqrt(vslip * vslip + veps2)
+        shift = speed * t
         best = math.inf
         clearance = py - yg
-        for o in self._obstacles:
-            x0 = o.x - shift
-            x1 = x0 + o.length
-            top = yg + o.height
+        for x_near, length, top in self._obstacle_boxes:
+            x0 = x_near - shift
+            x1 = x0 + length
             dist = x0 - px if px < x0 else (px - x1 if px > x1 else 0.0)
             if dist < best:
                 best = dist
@@ -647,50 +653,51 @@ class LegPlant:
                     fy = k * d_top - d * vy
                     if fy > 0.0:
                         oy += fy
-                        ox += -mu * fy * vslip / math.sqrt(vslip * vslip + veps * veps)
+                        ox += nmu * fy * vslip / sqrt(vslip * vslip + veps2)
                 elif d_front <= d_back:
                     fx = -(k * d_front + d * vslip)
                     if fx < 0.0:
                         ox += fx
-                        oy += -mu * (-fx) * vy / math.sqrt(vy * vy + veps * veps)
+                        oy += nmu * (-fx) * vy / sqrt(vy * vy + veps2)
                 else:
                     fx = k * d_back - d * vslip
                     if fx > 0.0:
                         ox += fx
-                        oy += -mu * fx * vy / math.sqrt(vy * vy + veps * veps)
+                        oy += nmu * fx * vy / sqrt(vy * vy + veps2)
         return gx, gy, ox, oy, clearance
 
     def _interaction_constants(self) -> None:
-        """Per-leg constants of :meth:`interaction`, flattened into tuples (hot path)."""
+        """Per-leg constants of the cuff and contact forces, flattened into tuples (hot path)."""
         hs, n = self.human, self.n
         self._icon = []
         for k, leg in enumerate(self.legs):
             (rtx, rty), (rcx, rcy) = self.brace_local[k]
             (atx, aty), (acx, acy) = self.human_attach[k]
             self._icon.append((
-                k, leg.hip, leg.knee, n + 2 * k, n + 2 * k + 1, leg.origin[0], leg.origin[1],
+                leg.hip, leg.knee, n + 2 * k, n + 2 * k + 1, leg.origin[0], leg.origin[1],
                 leg.knee_offset[0], leg.knee_offset[1], rtx, rty, rcx, rcy, atx, aty, acx, acy,
             ))
+        self._joint_index = [c[:4] for c in self._icon]
         self._icuff = (float(self.config.cuff_stiffness), float(self.config.cuff_damping), hs.thigh_length,
                        hs.shank_length + hs.foot_offset)
 
-    def interaction(self, x: np.ndarray, v: np.ndarray, t: float, out: list | None = None) -> None:
-        """Cuff and contact forces at state (x, v) and time t [s]; fills the generalized forces.
+    def _cuff_contact(self, x: list, v: list, t: float, out: list | None) -> list:
+        """Cuff and contact generalized forces at state (x, v) (Python floats) and time t [s].
 
-        Writes the generalized forces on both trees (Exudyn coordinates) into
-        ``_force_robot`` / ``_force_human`` (motor and human torques
-        included). With ``out``, appends per side the cuff forces on the
-        robot in H (thigh x, y, calf x, y) [N], the foot point (x, y) [m]
-        and the contact result of :meth:`contact_forces` (NaN clearance
-        without a contact model).
+        Returns per leg the terms ``(robot hip, robot knee, human hip, human
+        knee, (contact on the human hip, on the human knee), foot point)``
+        (Exudyn coordinates; the contact pair is None without contact
+        force; the foot point as :meth:`_foot_contact` takes it), which
+        :meth:`_joint_forces` adds to the held torques. With
+        ``out``, appends per leg ``(F_thigh_x, F_thigh_y, F_calf_x, F_calf_y,
+        foot_x, foot_y, contact result, cos a1, sin a1, cos a2, sin a2)``,
+        a1 and a2 the robot thigh and calf rotations about +z.
         """
         kc, dc, lh, foot = self._icuff
-        x, v = x.tolist(), v.tolist()  # Python floats: scalar numpy arithmetic is several times slower
-        self._force_robot = fr = list(self._motor_c)
-        self._force_human = fh = list(self.tau_human)
         cos, sin = math.cos, math.sin
-        contact = self.contact
-        for k, i1, i2, j1, j2, ox, oy, kx0, ky0, rtx, rty, rcx, rcy, atx, aty, acx, acy in self._icon:
+        contact, contact_forces = self.contact, self.contact_forces
+        parts = []
+        for i1, i2, j1, j2, ox, oy, kx0, ky0, rtx, rty, rcx, rcy, atx, aty, acx, acy in self._icon:
             # robot: Exudyn coordinates are the thigh's absolute and the calf's relative rotation about +z
             a1 = x[i1]
             a2 = a1 + x[i2]
@@ -716,35 +723,105 @@ class LegPlant:
             hrx, hry = hkx + hcx, hky + hcy
             fcx = kc * (hrx - rx) + dc * (w1 * ky + w2 * cy - u1 * hky - u2 * hcy)
             fcy = kc * (hry - ry) + dc * (u1 * hkx + u2 * hcx - w1 * kx - w2 * cx)
+            # foot point on the shank axis
+            fx_, fy_ = e2 * foot, -d2 * foot
+            frx, fry = hkx + fx_, hky + fy_  # foot point - hip
+            px, py = ox + hkx + fx_, oy + hky + fy_
+            pvx, pvy = -u1 * hky - u2 * fy_, u1 * hkx + u2 * fx_
+            if contact is not None:  # _foot_contact() written out (hot path)
+                res = contact_forces(px, py, pvx, pvy, t)
+                gx, gy = res[0] + res[2], res[1] + res[3]
+                g_contact = None if gx == 0.0 and gy == 0.0 else (frx * gy - fry * gx, fx_ * gy - fy_ * gx)
+            else:
+                res, g_contact = (0.0, 0.0, 0.0, 0.0, math.nan), None  # no ground: clearance undefined
+            if out is not None:
+                out.append((ftx, fty, fcx, fcy, px, py, res, c1, s1, c2, s2))
             # generalized forces (e_z x r) . F, r from the joint axis to the point
-            fr[i1] += tx * fty - ty * ftx + rx * fcy - ry * fcx
-            fr[i2] += cx * fcy - cy * fcx
-            fh[2 * k] -= htx * fty - hty * ftx + hrx * fcy - hry * fcx
-            fh[2 * k + 1] -= hcx * fcy - hcy * fcx
-            if contact is not None or out is not None:
-                # foot point on the shank axis
-                fx_, fy_ = e2 * foot, -d2 * foot
-                px, py = ox + hkx + fx_, oy + hky + fy_
-                pvx = -u1 * hky - u2 * fy_
-                pvy = u1 * hkx + u2 * fx_
-                if contact is not None:
-                    res = self.contact_forces(px, py, pvx, pvy, t)
-                    gx, gy = res[0] + res[2], res[1] + res[3]
-                    if gx != 0.0 or gy != 0.0:
-                        fh[2 * k] += (hkx + fx_) * gy - (hky + fy_) * gx
-                        fh[2 * k + 1] += fx_ * gy - fy_ * gx
-                else:
-                    res = (0.0, 0.0, 0.0, 0.0, math.nan)  # no ground: clearance undefined
-                if out is not None:
-                    out.append((ftx, fty, fcx, fcy, px, py, res))
+            parts.append((
+                tx * fty - ty * ftx + rx * fcy - ry * fcx, cx * fcy - cy * fcx,
+                htx * fty - hty * ftx + hrx * fcy - hry * fcx, hcx * fcy - hcy * fcx, g_contact,
+                (frx, fry, fx_, fy_, px, py, pvx, pvy),
+            ))
+        return parts
+
+    def _foot_contact(self, foot_point: tuple, t: float) -> tuple:
+        """Contact result at time t [s] and its generalized forces on the human (None when zero)."""
+        rx, ry, fx_, fy_, px, py, vx, vy = foot_point
+        res = self.contact_forces(px, py, vx, vy, t)
+        gx, gy = res[0] + res[2], res[1] + res[3]
+        if gx != 0.0 or gy != 0.0:
+            return res, (rx * gy - ry * gx, fx_ * gy - fy_ * gx)
+        return res, None
+
+    def _joint_forces(self, parts: list) -> list:
+        """The jointForceVector of the tree: held motor and human torques plus the parts of :meth:`_cuff_contact`."""
+        f = self._motor_c + self.tau_human
+        for (i1, i2, j1, j2), (r1, r2, h1, h2, gc, _) in zip(self._joint_index, parts):
+            # same order of operations as summing torque, cuff and contact terms one by one
+            f[i1] += r1
+            f[i2] += r2
+            f[j1] -= h1
+            f[j2] -= h2
+            if gc is not None:
+                f[j1] += gc[0]
+                f[j2] += gc[1]
+        return f
+
+    def interaction(self, x, v, t: float, out: list | None = None) -> list:
+        """Cuff and contact forces at state (x, v) and time t [s].
+
+        Returns the generalized forces on the tree's coordinates (robot
+        then human, Exudyn coordinates; held motor and human torques
+        included). With ``out``, appends per side the cuff forces on the
+        robot in H (thigh x, y, calf x, y) [N], the foot point (x, y) [m],
+        the contact result of :meth:`contact_forces` (NaN clearance without
+        a contact model) and the cosines and sines of the robot's thigh and
+        calf rotations.
+        """
+        x = x.tolist() if hasattr(x, "tolist") else list(x)
+        v = v.tolist() if hasattr(v, "tolist") else list(v)
+        return self._joint_forces(self._cuff_contact(x, v, t, out))
+
+    def end_of_step(self) -> tuple[list, list, list, list]:
+        """Coordinates, velocities, accelerations (lists) and the :meth:`interaction` rows at the current state.
+
+        The cuff and contact terms are kept for the first substep of the
+        next advance, which starts from this state (the torques may still
+        change; they are added then).
+        """
+        sd = self.sd
+        x, v = sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+        if self.time == 0.0:  # before the first step Exudyn has no accelerations yet
+            if self._qdd0 is None:
+                self._qdd0 = self._initial_accelerations()
+            a = self._qdd0.tolist()
+        else:
+            a = sd.GetODE2Coordinates_tt().tolist()
+        rows: list = []
+        if self.human is not None:
+            self._parts = self._cuff_contact(x, v, self.time, rows)
+            self._parts_time = self.time
+        return x, v, a, rows
 
     def _pre_step(self, mbs, t: float) -> bool:
         # Exudyn passes the end time of the step; forces are evaluated at its start and held over it.
-        sd = self.sd
         t_start, self._t_step_end = self._t_step_end, t
-        self.interaction(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), t_start)
-        mbs.SetObjectParameter(self.robot_tree, "jointForceVector", self._force_robot)
-        mbs.SetObjectParameter(self.human_tree, "jointForceVector", self._force_human)
+        parts = self._parts
+        if parts is None:
+            sd = self.sd
+            parts = self._cuff_contact(sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist(),
+                                       t_start, None)
+        else:
+            # the state end_of_step() saw: its cuff terms hold; contact depends on time too, and
+            # Exudyn's substep time may differ from self.time in the last bit
+            self._parts = None
+            if self.contact is not None and t_start != self._parts_time:
+                parts = [(*p[:4], self._foot_contact(p[5], t_start)[1], p[5]) for p in parts]
+        mbs.SetObjectParameter(self.robot_tree, "jointForceVector", self._joint_forces(parts))
+        if t > self._t_last_substep:
+            # accelerations are an output only at the end of the advance: Exudyn's extra
+            # evaluation after every other substep would feed nothing (RK44 recomputes stage 1)
+            self._explicit.computeEndOfStepAccelerations = True
         return True
 
     # -------------------------------------------------------------- stepping
@@ -762,7 +839,7 @@ class LegPlant:
             tau[i] = t
             mc[i] = s * t
         if self.human is None:
-            self.mbs.SetObjectParameter(self.robot_tree, "jointForceVector", self._motor_c)
+            self.mbs.SetObjectParameter(self.robot_tree, "jointForceVector", mc)
         elif tau_human is not None:
             th = self.tau_human
             for k, leg in enumerate(self.legs):
@@ -777,14 +854,16 @@ class LegPlant:
     def advance_to(self, t_end: float) -> None:
         """Advance the system to time t_end [s] since its start (a last shorter step if needed)."""
         self.time = t_end
-        self.solver.it.endTime = t_end
+        self._it.endTime = t_end
+        if self._toggle_end_accelerations:
+            self._t_last_substep = t_end - 0.5 * self.h
+            self._explicit.computeEndOfStepAccelerations = False  # _pre_step turns it on for the last substep
         self.solver.SolveSteps(self.mbs, self.settings)
 
     def _initial_accelerations(self) -> np.ndarray:
         if self.human is not None:
-            self.interaction(self.sd.GetODE2Coordinates(), self.sd.GetODE2Coordinates_t(), self.time)
-            self.mbs.SetObjectParameter(self.robot_tree, "jointForceVector", self._force_robot)
-            self.mbs.SetObjectParameter(self.human_tree, "jointForceVector", self._force_human)
+            f = self.interaction(self.sd.GetODE2Coordinates(), self.sd.GetODE2Coordinates_t(), self.time)
+            self.mbs.SetObjectParameter(self.robot_tree, "jointForceVector", f)
         s = self.solver
         s.ComputeMassMatrix(self.mbs)
         m = np.array(s.GetSystemMassMatrix())
@@ -802,6 +881,7 @@ class LegPlant:
         if self.human is not None:
             raise ParameterError("plant: evaluate() is for the robot-only plant")
         s = self.sign
+        self._parts = None
         self.sd.SetODE2Coordinates(list(s * np.asarray(q, float)))
         self.sd.SetODE2Coordinates_t(list(s * np.asarray(qd, float)))
         solver = self.solver
@@ -833,6 +913,7 @@ class LegPlant:
         self.time = t
         self._t_step_end = t
         self._qdd0 = None
+        self._parts = None
         self.solver.it.currentTime = t
         self.tau_robot[:] = tr
         self.tau_human[:] = th
@@ -994,7 +1075,11 @@ class _LegPlantComponent(Component):
         self._tau_h_idx = [ii[f"tau_human_{nm}"] for nm in names] if self.HUMAN else []
         oi = self.output_index
         self._y_joint = [(oi[f"q_{nm}"], oi[f"qd_{nm}"], oi[f"qdd_{nm}"], oi[f"tau_applied_{nm}"]) for nm in names]
-        self._y_ankle = [oi[f"ankle_x{s}"] for s in self.SIDES]
+        self._y_leg = [
+            (leg.hip, leg.knee, leg.origin[0], leg.origin[1], *leg.knee_offset, *leg.ankle, *leg.thigh_axis,
+             *leg.calf_axis, oi[f"ankle_x{s}"])
+            for leg, s in zip(plant.legs, self.SIDES)
+        ]
         if self.HUMAN:
             self._y_human = [oi[f"F_cuff_thigh_S_t{s}"] for s in self.SIDES]
             self._y_hq = [oi[f"q_human_hip{s}"] for s in self.SIDES]
@@ -1018,51 +1103,40 @@ class _LegPlantComponent(Component):
 
     def _write_outputs(self) -> None:
         plant, y = self.plant, self.y
-        xa, va, aa = plant.coordinates()
-        x, v, a = xa.tolist(), va.tolist(), aa.tolist()
+        x, v, a, rows = plant.end_of_step()
         sign, tau = plant._sign_list, plant.tau_robot
-        sides = []
         for i, (iq, iqd, iqdd, it) in enumerate(self._y_joint):
             s = sign[i]
             y[iq] = s * x[i]
             y[iqd] = s * v[i]
             y[iqdd] = s * a[i]
             y[it] = tau[i]
-        for k, leg in enumerate(plant.legs):
+        cos, sin = math.cos, math.sin
+        for k, (ih, ik, ox, oy, kx0, ky0, ax0, ay0, ttx, tty, ctx, cty, j) in enumerate(self._y_leg):
             # Exudyn coordinates are the absolute link rotations about +z (thigh) and relative (calf)
-            ih, ik = leg.hip, leg.knee
             a1, w1 = x[ih], v[ih]
             a2, w2 = a1 + x[ik], w1 + v[ik]
-            c1, s1, c2, s2 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2)
-            kx0, ky0 = leg.knee_offset
-            ax0, ay0 = leg.ankle
+            if rows:
+                ftx, fty, fcx, fcy, _, _, contact, c1, s1, c2, s2 = rows[k]  # cos, sin of the same angles
+            else:
+                c1, s1, c2, s2 = cos(a1), sin(a1), cos(a2), sin(a2)
             kx, ky = c1 * kx0 - s1 * ky0, s1 * kx0 + c1 * ky0
             dx, dy = c2 * ax0 - s2 * ay0, s2 * ax0 + c2 * ay0
-            j = self._y_ankle[k]
-            y[j] = leg.origin[0] + kx + dx
-            y[j + 1] = leg.origin[1] + ky + dy
+            y[j] = ox + kx + dx
+            y[j + 1] = oy + ky + dy
             y[j + 2] = -w1 * ky - w2 * dy
             y[j + 3] = w1 * kx + w2 * dx
-            if self.HUMAN:
-                sides.append((k, leg, y[self._y_joint[ih][0]], y[self._y_joint[ik][0]]))
-        if not self.HUMAN:
-            return
-        res: list = []
-        plant.interaction(xa, va, plant.time, res)
-        n = plant.n
-        for k, leg, qh, qk in sides:
-            ftx, fty, fcx, fcy, _, _, contact = res[k]
-            phi1 = leg.s_hip * qh
-            phi2 = phi1 + leg.s_knee * qk
+            if not rows:
+                continue
+            # sensor frames: t along the link (distal), n = t turned +90 deg
             j = self._y_human[k]
-            for fx, fy, phi, axis in ((ftx, fty, phi1, leg.thigh_axis), (fcx, fcy, phi2, leg.calf_axis)):
-                tx, ty = _rot(phi, axis[0], axis[1])
-                # sensor frame: t along the link (distal), n = t turned +90 deg
-                y[j], y[j + 1], y[j + 2], y[j + 3] = fx * tx + fy * ty, -fx * ty + fy * tx, fx, fy
-                j += 4
-            j = self._y_hq[k]
-            y[j], y[j + 1] = x[n + 2 * k], -x[n + 2 * k + 1]
-            y[j + 2], y[j + 3] = v[n + 2 * k], -v[n + 2 * k + 1]
+            tx, ty = c1 * ttx - s1 * tty, s1 * ttx + c1 * tty
+            y[j], y[j + 1], y[j + 2], y[j + 3] = ftx * tx + fty * ty, -ftx * ty + fty * tx, ftx, fty
+            tx, ty = c2 * ctx - s2 * cty, s2 * ctx + c2 * cty
+            y[j + 4], y[j + 5], y[j + 6], y[j + 7] = fcx * tx + fcy * ty, -fcx * ty + fcy * tx, fcx, fcy
+            j, m = self._y_hq[k], plant.n + 2 * k
+            y[j], y[j + 1] = x[m], -x[m + 1]
+            y[j + 2], y[j + 3] = v[m], -v[m + 1]
             j = self._y_contact[k]
             y[j], y[j + 1], y[j + 2], y[j + 3], y[j + 4] = contact
 

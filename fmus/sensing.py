@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from controllers.interaction_sensing import CuffGeometry, interaction_from_cuffs
+from controllers.interaction_sensing import CuffGeometry, interaction_from_cuff_forces
 from cosim.component import Component
 from cosim.ports import inp, out, par
 
@@ -64,11 +64,12 @@ class CuffInteraction(Component):
         self._compute()
 
     def _compute(self) -> None:
-        u = self.u
-        tau, f = interaction_from_cuffs(self._geo, u[4], u[5], (u[0], u[1]), (u[2], u[3]))
-        y = self.y
-        y[0], y[1], y[2], y[3] = float(tau[0]), float(tau[1]), float(f[0]), float(f[1])
-        y[4] = math.hypot(y[2], y[3])
+        u, y = self.u, self.y
+        # scalars in and out: building and unpacking small arrays cost more than the formula
+        y[0], y[1], fx, fy = interaction_from_cuff_forces(
+            self._geo, float(u[4]), float(u[5]), float(u[0]), float(u[1]), float(u[2]), float(u[3])
+        )
+        y[2], y[3], y[4] = fx, fy, math.hypot(fx, fy)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()

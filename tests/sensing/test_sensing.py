@@ -5,8 +5,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from controllers.errors import ControllerParameterError
-from controllers.interaction_sensing import CuffGeometry, interaction_from_cuffs
+from controllers.interaction_sensing import CuffGeometry, interaction_from_cuff_forces, interaction_from_cuffs
 from controllers.twolink import TwoLinkModel
+from fmus.sensing import CuffInteraction
 
 
 def point(geo, q, link, d):
@@ -46,3 +47,40 @@ def test_straight_knee_stays_bounded():
 def test_cuff_outside_link_is_an_error():
     with pytest.raises(ControllerParameterError, match="cuff_calf = 0.6 m is outside the shank"):
         CuffGeometry(cuff_calf=0.6)
+
+
+def _random_cases(n=50):
+    rng = np.random.default_rng(8)
+    q = rng.uniform([-0.5, 0.0], [1.2, 1.6], size=(n, 2))
+    q[0, 1] = 0.0  # the straight knee, where the damped solve matters
+    f = rng.uniform(-80.0, 80.0, size=(n, 4))
+    return q, f
+
+
+def test_scalar_path_equals_the_array_path_bit_for_bit():
+    geo = CuffGeometry(cuff_thigh=0.22, cuff_calf=0.25)
+    q, f = _random_cases()
+    for (q1, q2), (ftx, fty, fcx, fcy) in zip(q, f):
+        tau, force = interaction_from_cuffs(geo, q1, q2, np.array([ftx, fty]), np.array([fcx, fcy]))
+        scalar = interaction_from_cuff_forces(geo, float(q1), float(q2), float(ftx), float(fty), float(fcx), float(fcy))
+        assert_allclose(scalar, np.concatenate([tau, force]), rtol=0.0, atol=0.0)
+
+
+def test_component_outputs_are_the_array_path_and_the_magnitude():
+    c = CuffInteraction()
+    c.set_many({"cuff_thigh_position": 0.22, "cuff_calf_position": 0.25})
+    c.initialize(0)
+    geo = CuffGeometry(cuff_thigh=0.22, cuff_calf=0.25)
+    q, f = _random_cases(20)
+    t = 0
+    for (q1, q2), (ftx, fty, fcx, fcy) in zip(q, f):
+        c.set_many({"q_hip": q1, "q_knee": q2, "F_cuff_thigh_x": ftx, "F_cuff_thigh_y": fty,
+                    "F_cuff_calf_x": fcx, "F_cuff_calf_y": fcy})
+        c.do_step(t, c.period_ns)
+        t += c.period_ns
+        tau, force = interaction_from_cuffs(geo, q1, q2, np.array([ftx, fty]), np.array([fcx, fcy]))
+        expected = [*tau, *force, np.hypot(*force)]
+        assert_allclose([c.get(n) for n in ("tau_int_hip", "tau_int_knee", "F_int_x", "F_int_y", "F_int")],
+                        expected, rtol=0.0, atol=0.0)
+        assert all(type(v) is float for v in c.y), [type(v) for v in c.y]
+    c.terminate()
