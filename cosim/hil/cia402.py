@@ -24,6 +24,13 @@ behaviour, so that the unmodified ``canopen`` master
 * an **EMCY** (error code 0x8611, "control: torque limit" in this simulation)
   when the target torque exceeds the maximum torque 0x6072; the drive then
   enters FAULT (fault reset, controlword bit 7, leaves it).
+
+PDO mappings written meanwhile are applied at NMT *start* (and at a SYNC).
+The SYNC's work is split in :meth:`SimulatedCia402Drive.sync_torque` (the
+torque applied from the SYNC on) and :meth:`SimulatedCia402Drive.publish`
+(the actual values and the TPDOs): the stand-alone drive steps its own plant
+between the two; :class:`VirtualCia402Node` (``hosted`` drives, one per
+joint) steps one plant for all of them, as the virtual MIT node does.
 """
 
 from __future__ import annotations
@@ -34,14 +41,19 @@ import time
 from pathlib import Path
 from typing import Any
 
+import can
 import canopen
 import numpy as np
 from canopen import objectdictionary as od
 from canopen.objectdictionary import datatypes as dt
 
-from .node import DampedJointPlant, JointPlant
+from ..errors import HILError
+from .node import DampedJointPlant, JointPlant, VirtualDriveNode
 
-__all__ = ["CIA402_EDS", "build_drive_od", "SimulatedCia402Drive", "run_cia402_drive", "INCREMENTS_PER_RAD", "STATUS"]
+__all__ = [
+    "CIA402_EDS", "build_drive_od", "SimulatedCia402Drive", "VirtualCia402Node", "run_cia402_drive",
+    "INCREMENTS_PER_RAD", "STATUS",
+]
 
 CIA402_EDS = Path(__file__).resolve().parent / "data" / "cia402_drive.eds"
 INCREMENTS_PER_RAD = 10_000.0
@@ -140,11 +152,25 @@ class SimulatedCia402Drive:
         CANopen node id.
     plant : JointPlant, optional
         Plant of the joint (default: a damped rigid joint).
+    hosted : bool
+        The drive is one of a :class:`VirtualCia402Node`: it does not
+        subscribe to SYNC nor own a plant; the node calls
+        :meth:`sync_torque` and :meth:`publish` at each SYNC.
+    rated_torque : float
+        Motor rated torque 0x6076 [N.m].
+    max_torque_per_mille : int
+        Max torque 0x6072 [per mille of rated].
+    on_rpdo : callable, optional
+        Called with no argument after each RPDO is applied.
     """
 
-    def __init__(self, network: canopen.Network, node_id: int = 1, plant: JointPlant | None = None):
+    def __init__(
+        self, network: canopen.Network, node_id: int = 1, plant: JointPlant | None = None, hosted: bool = False,
+        rated_torque: float = 10.0, max_torque_per_mille: int = 1000, on_rpdo: Any = None,
+    ):
         self.node = canopen.LocalNode(node_id, build_drive_od(node_id))
-        self.plant = plant or DampedJointPlant(n_joints=1)
+        self.plant = None if hosted else (plant or DampedJointPlant(n_joints=1))
+        self.on_rpdo = on_rpdo
         self.lock = threading.RLock()
         self.state = "SWITCH ON DISABLED"  # NOT READY TO SWITCH ON passes automatically at power-up
         self._last_cw = 0
@@ -155,15 +181,25 @@ class SimulatedCia402Drive:
         self.emcy_sent = 0
         network.add_node(self.node)
         self.node.add_write_callback(self._on_write)
-        network.subscribe(0x80, self._on_sync)
+        network.subscribe(0x000, self._on_nmt)  # after the NMT slave's own handler: the state is already new
+        if not hosted:
+            network.subscribe(0x80, self._on_sync)
         self._set(0x6041, STATUS[self.state], "<H")
+        self._set(0x6076, int(round(1000.0 * rated_torque)), "<I")
+        self._set(0x6072, int(max_torque_per_mille), "<H")
         self.node.nmt.state = "PRE-OPERATIONAL"
 
     # -------------------------------------------------------------- helpers
     def _set(self, index: int, value: int, fmt: str) -> None:
         self.node.data_store.setdefault(index, {})[0] = struct.pack(fmt, value)
 
+    _FMT = {0x6061: "<b", 0x6071: "<h", 0x6072: "<H", 0x6076: "<I"}  # objects read at every SYNC
+
     def _get(self, index: int) -> int:
+        fmt = self._FMT.get(index)
+        if fmt is not None:  # fast path (the drive's own cyclic reads): the stored value, else the default
+            data = self.node.data_store.get(index, {}).get(0)
+            return struct.unpack(fmt, data)[0] if data is not None else int(self.node.object_dictionary[index].default)
         return self.node.sdo[index].raw
 
     def _on_write(self, index: int, subindex: int, od: Any, data: bytes) -> None:
@@ -214,30 +250,46 @@ class SimulatedCia402Drive:
         self.node.rpdo.subscribe()
         self._pdo_dirty = False
 
+    def _on_nmt(self, can_id: int, data: bytes, timestamp: float) -> None:
+        """Entering OPERATIONAL applies PDO mappings written meanwhile (an RPDO before the first SYNC counts)."""
+        if self.node.nmt.state == "OPERATIONAL" and self._pdo_dirty:
+            with self.lock:
+                self._reload_pdos()
+
     def _on_rpdo(self, pdo_map: Any) -> None:
         for var in pdo_map:
             self.node.set_data(var.index, var.subindex, bytes(var.data))
+        if self.on_rpdo is not None:
+            self.on_rpdo()
 
-    def _on_sync(self, can_id: int, data: bytes, timestamp: float) -> None:
+    @property
+    def torque_enabled(self) -> bool:
+        """The drive applies its target torque: NMT OPERATIONAL, OPERATION ENABLED and mode CST."""
+        return self.node.nmt.state == "OPERATIONAL" and self.state == "OPERATION ENABLED" and self._get(0x6061) == MODE_CST
+
+    def sync_torque(self) -> float | None:
+        """A SYNC's input side: the torque [N.m] applied from this SYNC on (0 unless enabled); None when not OPERATIONAL.
+
+        Reloads changed PDO mappings, counts the SYNC and faults (EMCY
+        0x8611) on a target torque above the max torque 0x6072.
+        """
         if self.node.nmt.state != "OPERATIONAL":
             self._t_sync = None
-            return
+            return None
         with self.lock:
             if self._pdo_dirty:
                 self._reload_pdos()
-            now = time.monotonic()
-            h = 0.0 if self._t_sync is None else min(now - self._t_sync, 0.1)
-            self._t_sync = now
             self.sync_count += 1
-            rated = self._get(0x6076) * 1e-3  # mN.m -> N.m
             target = self._get(0x6071)
             if self.state == "OPERATION ENABLED" and abs(target) > self._get(0x6072):
                 self._fault(0x8611)
-            torque = 0.0
-            if self.state == "OPERATION ENABLED" and self._get(0x6061) == MODE_CST:
-                torque = target * 1e-3 * rated
-            q, qd, tau = self.plant.step(np.array([torque]), h)
-            self.q, self.qd, self.tau = float(q[0]), float(qd[0]), float(tau[0])
+            return target * 1e-3 * self._get(0x6076) * 1e-3 if self.torque_enabled else 0.0
+
+    def publish(self, q: float, qd: float, tau: float) -> None:
+        """A SYNC's output side: actual position [rad], velocity [rad/s] and torque [N.m] into the objects; synchronous TPDOs out."""
+        with self.lock:
+            rated = self._get(0x6076) * 1e-3  # mN.m -> N.m
+            self.q, self.qd, self.tau = float(q), float(qd), float(tau)
             self._set(0x6064, int(round(self.q * INCREMENTS_PER_RAD)), "<i")
             self._set(0x606C, int(round(self.qd * INCREMENTS_PER_RAD)), "<i")
             self._set(0x6077, int(round(1e3 * self.tau / rated)) if rated else 0, "<h")
@@ -246,6 +298,130 @@ class SimulatedCia402Drive:
                     for var in tpdo:
                         var.set_data(self.node.get_data(var.index, var.subindex))
                     tpdo.transmit()
+
+    def _on_sync(self, can_id: int, data: bytes, timestamp: float) -> None:
+        """Stand-alone drive: the target torque drives its own plant over the time since the previous SYNC."""
+        with self.lock:
+            torque = self.sync_torque()
+            if torque is None:
+                return
+            now = time.monotonic()
+            h = 0.0 if self._t_sync is None else min(now - self._t_sync, 0.1)
+            self._t_sync = now
+            q, qd, tau = self.plant.step(np.array([torque]), h)
+            self.publish(float(q[0]), float(qd[0]), float(tau[0]))
+
+
+class VirtualCia402Node(VirtualDriveNode):
+    """CiA 402 drives for ``protocol.node_ids`` over one bus, hosting one plant for all their joints.
+
+    Each joint is a :class:`SimulatedCia402Drive` (``hosted``): its SDO
+    server, NMT slave, PDO mappings and CiA 402 state machine answer the
+    master as the stand-alone drive does. The frames are fed to a
+    ``canopen.Network`` without a listener thread, in the caller's thread (the
+    hub's), so every answer goes out from :meth:`handle`. What differs from
+    the stand-alone drive is the plant, shared and timed as in
+    :class:`~cosim.hil.node.VirtualMitNode`:
+
+    * at each **SYNC** the plant is first advanced to the SYNC's arrival
+      under the torque in effect, the drives' TPDOs carry the plant's
+      position and velocity at that instant and the torque applied from now
+      on, and then each drive's target torque (RPDO, per mille of its rated
+      torque) is applied -- zero unless NMT OPERATIONAL, OPERATION ENABLED and
+      mode CST; leaving OPERATION ENABLED (quick stop, disable, fault) turns
+      the torque off at once;
+    * an **RPDO** is a joint's command: a joint without one for
+      ``command_timeout_s`` applies zero torque until the next (as the MIT
+      node's zero command after its timeout);
+    * with ``hold_until_command`` the plant's time starts with the first
+      RPDO; a plant with ``prepare(tau)`` is given the new torque after each
+      SYNC that follows an RPDO of every joint (``plant_clock =
+      "commands"``: one plant tick per SYNC round);
+    * the plant's sensor frames (if any) go out at each SYNC, before the TPDOs.
+
+    Parameters are those of :class:`~cosim.hil.node.VirtualDriveNode`;
+    ``protocol`` is a :class:`~cosim.hil.protocols.cia402_protocol.Cia402Protocol`
+    (node ids, rated and max torques; the drives' object dictionaries are
+    set from it).
+    """
+
+    def __init__(self, bus: Any, protocol: Any, plant: JointPlant, **kwargs: Any):
+        if float(protocol.increments_per_rad) != INCREMENTS_PER_RAD:
+            raise HILError(
+                f"virtual CiA 402 node: protocol increments_per_rad {protocol.increments_per_rad} is not the simulated "
+                f"drive's encoder ({INCREMENTS_PER_RAD:g} increments/rad)"
+            )
+        super().__init__(bus, protocol, plant, **kwargs)
+        self.network = canopen.Network(bus)  # not connected: handle() feeds it
+        self.drives = [
+            SimulatedCia402Drive(
+                self.network, node_id, hosted=True, rated_torque=float(protocol.rated_torque[j]),
+                max_torque_per_mille=int(protocol.max_torque_per_mille[j]), on_rpdo=lambda j=j: self._command(j),
+            )
+            for j, node_id in enumerate(protocol.node_ids)
+        ]
+        self.network.subscribe(0x80, self._on_sync)
+        self.syncs = 0
+        self._replies = 0
+        self._sync_due = False
+
+    def _refresh_enabled(self) -> None:
+        self.enabled[:] = [d.torque_enabled for d in self.drives]
+        self._update_active()
+
+    def handle(self, msgs: can.Message | Any) -> int:
+        """Process frames that arrived together (SDO, NMT, RPDO, SYNC); return the TPDOs sent.
+
+        The plant is advanced to the arrival time under the torque in effect first.
+        """
+        if isinstance(msgs, can.Message):
+            msgs = (msgs,)
+        self.advance(self.clock())
+        self._replies = 0
+        for m in msgs:
+            self.stats.frames_received += 1
+            if m.is_error_frame or m.is_remote_frame or m.is_extended_id:
+                continue
+            self._sync_due = False
+            try:
+                self.network.notify(m.arbitration_id, bytes(m.data), m.timestamp)
+            except Exception:  # noqa: BLE001 - a frame canopen's objects cannot take (wrong PDO length, ...)
+                self.stats.malformed += 1
+            if self._sync_due:  # the node's own SYNC work, outside the guard above
+                self._sync()
+        self._refresh_enabled()
+        return self._replies
+
+    def _on_sync(self, can_id: int, data: bytes, timestamp: float) -> None:
+        self._sync_due = True
+
+    def _sync(self) -> None:
+        self.syncs += 1
+        torques = [d.sync_torque() for d in self.drives]
+        for j, t in enumerate(torques):
+            self.tau_ff[j] = 0.0 if t is None else t
+        self._refresh_enabled()
+        tau = self._torque()
+        self._send_sensor_frames()
+        sent = 0
+        for j, d in enumerate(self.drives):
+            if torques[j] is not None:  # only an OPERATIONAL drive sends PDOs
+                d.publish(self.q[j], self.qd[j], tau[j])
+                sent += 2
+        self._replies += sent
+        self.stats.replies += sent
+        self._after_round()
+
+    def extra_stats(self) -> dict[str, Any]:
+        """SYNCs seen and every drive's state, SYNC count, EMCYs and last target torque [per mille]."""
+        return {
+            "syncs": self.syncs,
+            "drives": [
+                {"node_id": d.node.id, "state": d.state, "sync_count": d.sync_count, "emcy_sent": d.emcy_sent,
+                 "target_torque": d._get(0x6071)}
+                for d in self.drives
+            ],
+        }
 
 
 def run_cia402_drive(

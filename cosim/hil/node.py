@@ -31,6 +31,10 @@ commanded since the last time), so it can compute its next
 step ahead (off the reply path) and publish it when the clock gets there.
 
 :func:`run_virtual_mit_node` is the ``multiprocessing.Process`` target.
+The dynamics (torque, command timeout, plant stepping) are
+:class:`VirtualDriveNode`'s, shared with the CiA 402 node of
+:mod:`cosim.hil.cia402` (:func:`run_hub_with_mit_node` with
+``protocol="cia402"``).
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ from .protocols.mit_protocol import MitProtocol
 __all__ = [
     "JointPlant",
     "DampedJointPlant",
+    "VirtualDriveNode",
     "SensingDampedJointPlant",
     "VirtualMitNode",
     "run_virtual_mit_node",
@@ -142,15 +147,21 @@ class NodeStats:
     timeouts: int = 0
 
 
-class VirtualMitNode:
-    """MIT drives for ``protocol.motor_ids`` over one bus.
+class VirtualDriveNode:
+    """What every virtual drive node shares: the hosted plant, the drives' torque, the command timeout.
+
+    The frames are the subclass's (:class:`VirtualMitNode`;
+    :class:`cosim.hil.cia402.VirtualCia402Node`): it calls :meth:`_command`
+    when a joint's command arrives, sets ``p_des``, ``v_des``, ``kp``,
+    ``kd``, ``tau_ff`` and ``enabled``, and :meth:`_after_round` after a
+    reply round.
 
     Parameters
     ----------
     bus : can.BusABC
         The bus the node listens and replies on.
-    protocol : MitProtocol
-        Motor ids, models, master id and reply length.
+    protocol : object
+        The protocol's view of the joints (``n_joints``, ``torque_min``, ``torque_max``).
     plant : JointPlant
         Plant of the node's joints (in ``protocol.motor_ids`` order).
     command_timeout_s : float
@@ -170,7 +181,7 @@ class VirtualMitNode:
     def __init__(
         self,
         bus: can.BusABC,
-        protocol: MitProtocol,
+        protocol: Any,
         plant: JointPlant,
         command_timeout_s: float = 0.05,
         max_substep_s: float = 0.001,
@@ -262,6 +273,59 @@ class VirtualMitNode:
             self.q[:], self.qd[:], self.tau_applied[:] = q, qd, tau_applied
         self.t = now
 
+    def _command(self, j: int) -> None:
+        """A command for joint ``j`` arrived now: it is no longer timed out and counts for :meth:`_after_round`."""
+        self.last_command_t[j] = self.clock()
+        self._round[j] += 1
+        if self.timed_out[j]:
+            self.timed_out[j] = False
+            self._update_active()
+        self.stats.commands += 1
+
+    def _send_sensor_frames(self) -> None:
+        if self.sensor_source is not None:
+            for m in self.sensor_source():
+                self.bus.send(m)
+
+    def _after_round(self) -> None:
+        """After a reply round: once every joint has its command of a round, the plant computes ahead (off the reply path)."""
+        while self._prepare is not None and bool((self._round > 0).all()):
+            self._round -= 1
+            self._prepare(self._torque())
+
+    def handle(self, msgs: can.Message | Sequence[can.Message]) -> int:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __call__(self, msgs: Sequence[can.Message]) -> int:
+        return self.handle(msgs)
+
+    def run(self, should_stop: Callable[[], bool], duration_s: float | None = None, poll_s: float = 0.005) -> NodeStats:
+        """Serve until ``should_stop()`` or ``duration_s`` [s] elapses; return the counters."""
+        t_end = None if duration_s is None else self.clock() + duration_s
+        while not should_stop():
+            if t_end is not None and self.clock() >= t_end:
+                break
+            msg = self.bus.recv(timeout=poll_s)
+            if msg is None:
+                self.advance(self.clock())
+                continue
+            batch = [msg]
+            while True:  # frames that arrived together are answered together
+                more = self.bus.recv(timeout=0.0)
+                if more is None:
+                    break
+                batch.append(more)
+            self.handle(batch)
+        return self.stats
+
+
+class VirtualMitNode(VirtualDriveNode):
+    """MIT drives for ``protocol.motor_ids`` over one bus (see the module docstring).
+
+    Parameters are those of :class:`VirtualDriveNode`; ``protocol`` is a
+    :class:`MitProtocol` (motor ids, models, master id and reply length).
+    """
+
     # ----------------------------------------------------------------- frames
     def _apply(self, msg: can.Message) -> int | None:
         """Take one frame into the drive state (no plant step); the joint to reply for, or None."""
@@ -286,12 +350,7 @@ class VirtualMitNode:
             cmd = decode_command(self.protocol.models[j], data)
             self.p_des[j], self.v_des[j] = cmd.position + self.zero_offset[j], cmd.velocity
             self.kp[j], self.kd[j], self.tau_ff[j] = cmd.kp, cmd.kd, cmd.torque
-            self.last_command_t[j] = self.clock()
-            self._round[j] += 1
-            if self.timed_out[j]:
-                self.timed_out[j] = False
-                self._update_active()
-            self.stats.commands += 1
+            self._command(j)
         else:
             self.stats.malformed += 1
         return j
@@ -308,19 +367,11 @@ class VirtualMitNode:
         joints = [j for j in (self._apply(m) for m in msgs) if j is not None]
         if joints:
             tau = self._torque()
-            if self.sensor_source is not None:
-                for m in self.sensor_source():
-                    self.bus.send(m)
+            self._send_sensor_frames()
             for j in joints:
                 self._reply(j, tau[j])
-            while self._prepare is not None and bool((self._round > 0).all()):
-                # every joint has its command of a round: the plant computes ahead, off the reply path
-                self._round -= 1
-                self._prepare(self._torque())
+            self._after_round()
         return len(joints)
-
-    def __call__(self, msgs: Sequence[can.Message]) -> int:
-        return self.handle(msgs)
 
     def _reply(self, j: int, tau: float) -> None:
         model = self.protocol.models[j]
@@ -331,25 +382,6 @@ class VirtualMitNode:
             payload = encode_reply(model, self.protocol.motor_ids[j], q, self.qd[j], tau)
         self.bus.send(can.Message(arbitration_id=self.protocol.master_id, data=payload, is_extended_id=False))
         self.stats.replies += 1
-
-    def run(self, should_stop: Callable[[], bool], duration_s: float | None = None, poll_s: float = 0.005) -> NodeStats:
-        """Serve until ``should_stop()`` or ``duration_s`` [s] elapses; return the counters."""
-        t_end = None if duration_s is None else self.clock() + duration_s
-        while not should_stop():
-            if t_end is not None and self.clock() >= t_end:
-                break
-            msg = self.bus.recv(timeout=poll_s)
-            if msg is None:
-                self.advance(self.clock())
-                continue
-            batch = [msg]
-            while True:  # frames that arrived together are answered together
-                more = self.bus.recv(timeout=0.0)
-                if more is None:
-                    break
-                batch.append(more)
-            self.handle(batch)
-        return self.stats
 
 
 def run_virtual_mit_node(
@@ -418,8 +450,14 @@ def run_hub_with_mit_node(
     realtime_priority: int | None = None,
     hold_until_command: bool = False,
     disable_gc: bool = False,
+    protocol: str = "mit",
 ) -> None:
-    """Process target: a hub on 127.0.0.1 with the virtual MIT node inside it (no TCP hop for the node).
+    """Process target: a hub on 127.0.0.1 with the virtual node inside it (no TCP hop for the node).
+
+    ``protocol`` is the drives' protocol: ``"mit"`` (:class:`VirtualMitNode`,
+    ``protocol_options`` of :class:`MitProtocol`) or ``"cia402"``
+    (:class:`cosim.hil.cia402.VirtualCia402Node`, ``protocol_options`` of
+    :class:`cosim.hil.protocols.cia402_protocol.Cia402Protocol`).
 
     The controller reaches it with the stock socketcand client on the port put
     in ``port_out``. ``spin`` makes the hub poll without sleeping (lower and
@@ -434,13 +472,22 @@ def run_hub_with_mit_node(
     from .hub import SocketcandHub
     from .realtime import try_realtime_priority
 
+    if protocol == "mit":
+        node_cls, proto = VirtualMitNode, MitProtocol(**protocol_options)
+    elif protocol == "cia402":
+        from .cia402 import VirtualCia402Node
+        from .protocols.cia402_protocol import Cia402Protocol
+
+        node_cls, proto = VirtualCia402Node, Cia402Protocol(**protocol_options)
+    else:
+        raise HILError(f"virtual node: protocol {protocol!r}: the virtual node speaks 'mit' and 'cia402'")
     try_realtime_priority(realtime_priority)
 
     hub = SocketcandHub(port=0)
     bus = hub.attach_local(channel)
     plant = plant_factory()
-    node = VirtualMitNode(
-        bus, MitProtocol(**protocol_options), plant, command_timeout_s=command_timeout_s,
+    node = node_cls(
+        bus, proto, plant, command_timeout_s=command_timeout_s,
         sensor_source=getattr(plant, "sensor_frames", None), hold_until_command=hold_until_command,
     )
     bus.on_receive = node
@@ -461,6 +508,9 @@ def run_hub_with_mit_node(
         bus.shutdown()
         if stats_out is not None:
             out = dict(node.stats.__dict__)
+            extra = getattr(node, "extra_stats", None)
+            if callable(extra):  # e.g. the CiA 402 drives' states
+                out.update(extra())
             recorded = getattr(plant, "recorded", None)
             if callable(recorded):
                 out["plant_record"] = recorded()

@@ -45,13 +45,14 @@ more per cycle until it has caught up with the wall clock, which the node's
 plant follows: ``controller_catch_up_ticks`` in the loop statistics); the plant is replaced there by a
 feedback source of the same name whose outputs are the newest CAN feedback,
 so recorded signals and criteria keep their names. Connections into the
-plant's ``tau_<joint>`` become torque commands in MIT frames; connections
+plant's ``tau_<joint>`` become torque commands in the protocol's frames; connections
 out of its ``q_``, ``qd_`` and ``tau_applied_<joint>`` outputs come from the
 replies. Any other signal crossing between the plant and the controller is
 refused (no actuator frame carries it), with a message naming it.
 
 With ``--bus virtual`` (default) a virtual actuator node in its own process
-hosts the plant side itself (built from the same scenario) behind a
+hosts the plant side itself (built from the same scenario), speaking the
+scenario's protocol (``mit`` or ``cia402``: :class:`cosim.hil.cia402.VirtualCia402Node`), behind a
 socketcand-compatible hub on 127.0.0.1 (under ``SCHED_FIFO`` like the loop
 where permitted; both processes run without Python's cyclic garbage
 collector during the run); with a bus file (TOML:
@@ -85,6 +86,8 @@ from ..scenario.runner import _judge_run, _set_parameter, build_system
 from ..timebase import hz_to_period_ns
 
 __all__ = ["HILSpec", "run_hil", "ScenarioJointPlant"]
+
+VIRTUAL_NODE_PROTOCOLS = ("mit", "cia402")  # what the virtual node of --bus virtual speaks
 
 HIL_KEYS = {
     "plant", "joints", "motor_ids", "model", "rate_hz", "feedback_timeout", "safe_state", "command_timeout",
@@ -493,14 +496,15 @@ def _run_hil(
     else:  # a registered protocol by name (e.g. cia402: node ids = motor_ids)
         from .protocols import get_protocol
 
-        if bus == "virtual":
+        if bus == "virtual" and spec.protocol not in VIRTUAL_NODE_PROTOCOLS:
             raise HILError(
-                f"scenario {scn.label}: hil.protocol = {spec.protocol!r}: the virtual node speaks the MIT protocol only; "
-                "run it against drives on a bus file (--bus BUS.toml)"
+                f"scenario {scn.label}: hil.protocol = {spec.protocol!r}: the virtual node speaks "
+                f"{' and '.join(VIRTUAL_NODE_PROTOCOLS)} only; run it against drives on a bus file (--bus BUS.toml)"
             )
         key = "node_ids" if spec.protocol == "cia402" else "motor_ids"
+        protocol_options = {key: spec.motor_ids, **dict(spec.protocol_options)}
         try:
-            protocol = get_protocol(spec.protocol, **{key: spec.motor_ids}, **dict(spec.protocol_options))
+            protocol = get_protocol(spec.protocol, **protocol_options)
         except TypeError as exc:
             raise HILError(f"scenario {scn.label}: hil.protocol_options for {spec.protocol!r}: {exc}") from exc
 
@@ -564,11 +568,15 @@ def _run_hil(
     codec = None
     sensor_slots: list[tuple[list, int]] = []
     if sensor_names:
-        protocol_ids = {*spec.motor_ids, 0}
+        frame_ids = getattr(protocol, "frame_ids", None)
+        protocol_ids = set(frame_ids()) if callable(frame_ids) else {*spec.motor_ids, 0}
         codec = SensorFrameCodec(sensor_names, spec.sensor_base_id)
         clash = sorted(protocol_ids & set(codec.ids))
         if clash:
-            raise HILError(f"scenario {scn.label}: hil.sensor_base_id {spec.sensor_base_id:#x}: sensor frame id {clash[0]:#x} is an actuator id")
+            raise HILError(
+                f"scenario {scn.label}: hil.sensor_base_id {spec.sensor_base_id:#x}: sensor frame id {clash[0]:#x} "
+                f"is a frame id of the {spec.protocol} actuators"
+            )
         for ref in sensor_names:
             cname, _, port = ref.partition(".")
             sensor_slots.append((sources[cname].y, sources[cname].output_index[port]))
@@ -648,10 +656,16 @@ def _run_hil(
         node = start_hub_with_mit_node(
             protocol_options, factory, command_timeout_s=spec.command_timeout, hold_until_command=True,
             realtime_priority=10,  # as the loop: the node must not starve behind it (quiet fallback)
-            disable_gc=True,
+            disable_gc=True, protocol=spec.protocol,
         )
         proc, stop_event, port, node_stats_q = node
-        config = BusConfig("socketcand", "vcan0", 1_000_000, (("host", "127.0.0.1"), ("port", port)))
+        opts = (("host", "127.0.0.1"), ("port", port))
+        if spec.protocol != "mit":
+            # CiA 402 sends RPDOs that get no reply of their own, then the SYNC: without TCP_NODELAY
+            # the client's Nagle holds the SYNC until the hub's delayed ACK (40 ms) and the node
+            # answers in bursts (MIT: a reply to every frame carries the ACK)
+            opts += (("tcp_tune", True),)
+        config = BusConfig("socketcand", "vcan0", 1_000_000, opts)
     else:
         try:
             raw = tomllib.loads(Path(bus).read_text())

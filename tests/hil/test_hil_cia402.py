@@ -204,6 +204,7 @@ def test_loop_drives_two_simulated_cia402_drives_over_the_virtual_bus():
             rate_hz=400.0, realtime_priority=None, watchdog=WatchdogConfig(feedback_timeout_s=0.25, safe_state="torque_off"),
         ))
         r = loop.run(0.75)
+        time.sleep(0.2)  # the exit frames reach the drives (through the hub) before they report
     finally:
         if bus is not None:
             bus.shutdown()
@@ -230,7 +231,7 @@ def test_loop_drives_two_simulated_cia402_drives_over_the_virtual_bus():
     assert np.all(np.abs(sent) <= 10.0 + 1e-12)
     assert_allclose(sent[0], [3.0, -2.0], atol=0.05)  # the first command, from the drives at rest: 10 N.m/rad x (0.3, -0.2) rad
     # the exit sequence: zero torque, then quick stop
-    assert all(d["target_torque"] == 0 and d["state"] == "QUICK STOP ACTIVE" for d in drives)
+    assert all(d["target_torque"] == 0 and d["state"] == "QUICK STOP ACTIVE" for d in drives), drives
 
 
 def test_cia402_configure_reports_a_silent_drive():

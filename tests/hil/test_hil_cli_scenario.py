@@ -78,5 +78,6 @@ def test_protocol_chosen_by_name_in_the_hil_table(tmp_path):
 
     with pytest.raises(ScenarioError, match=r"hil.protocol = 'canbus': known actuator protocols: cia402, mit"):
         run_hil(SCN, tmp_path / "a", overrides={"hil.protocol": "canbus"})
-    with pytest.raises(HILError, match=r"hil.protocol = 'cia402': the virtual node speaks the MIT protocol only"):
-        run_hil(SCN, tmp_path / "b", overrides={"hil.protocol": "cia402", "hil.protocol_options": {"rated_torque": 20.0}})
+    # a protocol option the protocol does not take, named with the protocol
+    with pytest.raises(HILError, match=r"hil.protocol_options for 'cia402': .*unexpected keyword argument 'gain'"):
+        run_hil(SCN, tmp_path / "b", overrides={"hil.protocol": "cia402", "hil.protocol_options": {"gain": 2.0}})

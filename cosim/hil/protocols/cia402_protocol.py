@@ -25,7 +25,9 @@ TPDO2 (:meth:`parse_reply` keeps the TPDO1 part and returns ``()`` for it).
 :meth:`configure` is the SDO set-up before the loop, over the loop's own bus
 with expedited SDO transfers (no ``canopen.Network``, whose listener thread
 would take the loop's frames): the PDO mapping above, modes of operation =
-10 (CST), NMT *start*, then the CiA 402 state machine to OPERATION ENABLED
+10 (CST), target torque 0, max torque 0x6072 = ``max_torque_per_mille``
+(the motor rated torque 0x6076 is read and must be ``rated_torque``), NMT
+*start*, then the CiA 402 state machine to OPERATION ENABLED
 (controlword 0x06, 0x07, 0x0F, each acknowledged), checked in the
 statusword. The unmodified ``canopen`` master does the same
 (tests/hil/test_hil_cia402.py).
@@ -152,8 +154,13 @@ class Cia402Protocol:
         return out
 
     def enter_frames(self) -> list[tuple[int, bytes]]:
-        """Zero torque in OPERATION ENABLED, then SYNC (the drives answer with their feedback)."""
-        return [(0x200 + i, _CMD.pack(CW_ENABLE, 0)) for i in self.node_ids] + [(SYNC_ID, b"")]
+        """A SYNC alone: the drives answer with their feedback.
+
+        :meth:`configure` has left them in OPERATION ENABLED with target
+        torque 0; no RPDO is sent, so a drive that counts RPDOs as commands
+        (the virtual node's plant clock) sees the first at cycle 0.
+        """
+        return [(SYNC_ID, b"")]
 
     def exit_frames(self) -> list[tuple[int, bytes]]:
         """Quick stop with zero torque to every drive (the emergency stop)."""
@@ -234,7 +241,7 @@ class Cia402Protocol:
         SdoAbortError
             A drive refused a write, did not answer, or did not reach OPERATION ENABLED.
         """
-        for node in self.node_ids:
+        for j, node in enumerate(self.node_ids):
             s = lambda i, sub, v, size=4: self._sdo(bus, node, i, sub, v, size)  # noqa: E731
             # RPDO1: controlword + target torque, event-driven (applied on reception, before the SYNC)
             s(0x1400, 1, (0x200 + node) | 0x80000000)
@@ -254,6 +261,14 @@ class Cia402Protocol:
                 s(0x1800 + n, 2, 1, 1)
                 s(0x1800 + n, 1, cob + node)
             s(0x6060, 0, MODE_CST, 1)
+            s(0x6071, 0, 0, 2)  # target torque 0 before enabling
+            s(0x6072, 0, int(self.max_torque_per_mille[j]), 2)
+            rated = self._sdo(bus, node, 0x6076, 0, None)
+            if rated != int(round(1000.0 * self.rated_torque[j])):
+                raise SdoAbortError(
+                    f"CiA 402 drive {node}: motor rated torque 0x6076 is {rated} mN.m, "
+                    f"but protocol_options rated_torque is {self.rated_torque[j]:g} N.m"
+                )
         for node in self.node_ids:  # NMT start: PDOs and SYNC from now on
             bus.send(can.Message(arbitration_id=0x000, data=bytes([0x01, node]), is_extended_id=False))
         time.sleep(0.01)
@@ -271,6 +286,13 @@ class Cia402Protocol:
                 raise SdoAbortError(f"CiA 402 drive {node}: modes of operation display is not CST ({MODE_CST})")
         while bus.recv(timeout=0.0) is not None:  # SDO answers, boot-up and heartbeats of the set-up
             pass
+
+    def frame_ids(self) -> set[int]:
+        """Every COB-ID the protocol uses: NMT, SYNC, and per drive EMCY, TPDO1/2, RPDO1, SDO and heartbeat."""
+        ids = {0x000, SYNC_ID}
+        for i in self.node_ids:
+            ids |= {0x080 + i, 0x180 + i, 0x200 + i, 0x280 + i, 0x580 + i, 0x600 + i, 0x700 + i}
+        return ids
 
     def describe(self) -> dict[str, Any]:
         return {"protocol": self.name, "node_ids": list(self.node_ids), "rated_torque": self.rated_torque.tolist()}
