@@ -21,7 +21,7 @@ HERE = Path(__file__).resolve().parent
 BENCHMARKS = {
     "master": ([], []),
     "plant": ([], ["--steps", "1000"]),
-    "human": ([], []),
+    "human": ([], ["--quick"]),
     "assistance": (["20000"], ["3000"]),
     "interaction": ([], ["--updates", "1000"]),
     "obstacle": (["--repeat", "2"], ["--quick", "--native-only"]),

@@ -235,6 +235,19 @@ class Intention:
             self._alpha_mid, self._stretch = self._stretch_factor(params.step_length_change)
         if params.kind != NORMAL:
             self._check_reachable()
+        # constants of evaluate() (the hot path), formed as it would form them at run time
+        self._kind = params.kind
+        self._hard_switch = params.transition_time == 0.0
+        self._walk_start, self._walk_stop = params.walk_start, params.walk_stop
+        self._phase_offset = params.phase_offset
+        self._period = params.stride_period
+        self._toe_off_time = TOE_OFF_PHASE * params.stride_period
+        self._modification = (params.modification_start, params.modification_stop)
+        self._lift = params.obstacle_height + params.clearance
+        self._kappa = self._stretch - 1.0
+        self._standing = (params.stand_hip, params.stand_knee, 0.0, 0.0, 0.0, 0.0)
+        self._l1_sq, self._l2_sq = self._l1 * self._l1, self._l2 * self._l2
+        self._two_l1_l2 = 2.0 * self._l1 * self._l2
 
     # ------------------------------------------------------------ set-up
     def _reference_ankle(self, s: float) -> tuple[float, float]:
@@ -373,33 +386,44 @@ class Intention:
         derivative jumps) they are the one-sided derivatives of the branch
         that holds at ``t``.
         """
-        p = self.p
-        g, gd, gdd = self._gait_weight_rates(t)
-        if g == 0.0:  # standing (g = 0 only where the blend and its derivatives vanish)
-            return p.stand_hip, p.stand_knee, 0.0, 0.0, 0.0, 0.0
+        if self._hard_switch:  # a switch: g is 0 or 1, its one-sided derivatives are zero
+            if not (self._walk_start <= t < self._walk_stop):
+                return self._standing
+            g = 1.0
+        else:
+            g, gd, gdd = self._gait_weight_rates(t)
+            if g == 0.0:  # standing (g = 0 only where the blend and its derivatives vanish)
+                return self._standing
         w = self._inv_t
-        w2 = w * w
-        cycles = (t - p.walk_start) * w + p.phase_offset
+        cycles = (t - self._walk_start) * w + self._phase_offset
         s = cycles - math.floor(cycles)
         r = reference_gait(s)
-        kind = p.kind
+        kind = self._kind
         if kind == NORMAL or (kind == OBSTACLE and s < TOE_OFF_PHASE):
+            w2 = w * w
             qh, qk, dh, dk, ddh, ddk = r[0], r[1], r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
-        else:
-            if kind == OBSTACLE:
-                weight = self._weight(t, t - s * p.stride_period)
-                weight_d = weight_dd = 0.0  # constant over a stride
+        elif kind == OBSTACLE:
+            # self._weight(t, stride start t - s T): constant over a stride
+            start, stop = self._modification
+            if start <= t - s * self._period + self._toe_off_time < stop:
+                qh, qk, dh, dk, ddh, ddk = self._modified_rates(s, r, 1.0, 0.0, 0.0)
             else:
-                xi, xo = (t - p.modification_start) * w, (t - p.modification_stop) * w
-                si, di, ddi = _smoothstep_rates(xi)
-                so, do, ddo = _smoothstep_rates(xo)
-                weight = si - so  # = self._weight(t, .), the same numbers
-                weight_d, weight_dd = (di - do) * w, (ddi - ddo) * w2
+                w2 = w * w
+                qh, qk, dh, dk, ddh, ddk = r[0], r[1], r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
+        else:
+            w2 = w * w
+            start, stop = self._modification
+            xi, xo = (t - start) * w, (t - stop) * w
+            si, di, ddi = _smoothstep_rates(xi)
+            so, do, ddo = _smoothstep_rates(xo)
+            weight = si - so  # = self._weight(t, .), the same numbers
             if weight == 0.0:
                 qh, qk, dh, dk, ddh, ddk = r[0], r[1], r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
             else:
+                weight_d, weight_dd = (di - do) * w, (ddi - ddo) * w2
                 qh, qk, dh, dk, ddh, ddk = self._modified_rates(s, r, weight, weight_d, weight_dd)
         if g < 1.0:  # start/stop blend q = q_stand + g (q_gait - q_stand), product rule
+            p = self.p
             eh, ek = qh - p.stand_hip, qk - p.stand_knee
             ddh = gdd * eh + 2.0 * gd * dh + g * ddh
             ddk = gdd * ek + 2.0 * gd * dk + g * ddk
@@ -424,57 +448,74 @@ class Intention:
         dh, dk, ddh, ddk = r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
         # reference ankle path and its time derivatives: forward kinematics
         # (ankle_position) differentiated twice
+        # (products shared between lines are formed once: (-l1) ch = -(l1 ch) exactly)
         a = qh - qk
         sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
-        x = l1 * sh + l2 * sa
-        y = -l1 * ch - l2 * ca
+        l1sh, l1ch, l2sa, l2ca = l1 * sh, l1 * ch, l2 * sa, l2 * ca
+        x = l1sh + l2sa
+        y = -l1ch - l2ca
         da, dda = dh - dk, ddh - ddk
-        xd = l1 * ch * dh + l2 * ca * da
-        yd = l1 * sh * dh + l2 * sa * da
+        xd = l1ch * dh + l2ca * da
+        yd = l1sh * dh + l2sa * da
         xdd = l1 * (ch * ddh - sh * dh * dh) + l2 * (ca * dda - sa * da * da)
         ydd = l1 * (sh * ddh + ch * dh * dh) + l2 * (sa * dda + ca * da * da)
-        if self.p.kind == OBSTACLE:
+        if self._kind == OBSTACLE:
             sp = self._peak_phase
             span = (sp - TOE_OFF_PHASE) if s < sp else (1.0 - sp)
             u = (s - sp) / span
-            amp = weight * (self.p.obstacle_height + self.p.clearance)
-            y += amp * _bump(u)
-            if -1.0 < u < 1.0:  # dB/du, d2B/du2 of (1 - u^2)^3, u' = w/span
+            amp = weight * self._lift
+            if -1.0 < u < 1.0:  # _bump(u) = (1 - u^2)^3; dB/du, d2B/du2, u' = w/span
                 v = 1.0 - u * u
+                y += amp * (v * v * v)
                 ud = w / span
                 yd += amp * (-6.0 * u * v * v) * ud
                 ydd += amp * (v * (30.0 * u * u - 6.0)) * (ud * ud)
+            else:
+                y += amp * 0.0
         else:
             d, al = math.hypot(x, y), math.atan2(x, -y)
             # polar rates: d' = (x x' + y y')/d, alpha' = (x y' - y x')/d^2
             dd = (x * xd + y * yd) / d
-            ald = (x * yd - y * xd) / (d * d)
+            dsq = d * d
+            ald = (x * yd - y * xd) / dsq
             ddd = (xd * xd + yd * yd + x * xdd + y * ydd - dd * dd) / d
-            aldd = (x * ydd - y * xdd) / (d * d) - 2.0 * ald * dd / d
-            kappa = self._stretch - 1.0
+            aldd = (x * ydd - y * xdd) / dsq - 2.0 * ald * dd / d
+            kappa = self._kappa
             off = al - self._alpha_mid
             b = al + weight * kappa * off
             bd = ald + kappa * (weight_d * off + weight * ald)
             bdd = aldd + kappa * (weight_dd * off + 2.0 * weight_d * ald + weight * aldd)
             sb, cb = math.sin(b), math.cos(b)
-            x, y = d * sb, -d * cb
-            xd = dd * sb + d * cb * bd
-            yd = -dd * cb + d * sb * bd
-            xdd = ddd * sb + 2.0 * dd * cb * bd - d * sb * bd * bd + d * cb * bdd
-            ydd = -ddd * cb + 2.0 * dd * sb * bd + d * cb * bd * bd + d * sb * bdd
-        qh, qk = inverse_kinematics(x, y, l1, l2)
+            dsb, dcb, two_dd = d * sb, d * cb, 2.0 * dd
+            dsb_bd, dcb_bd = dsb * bd, dcb * bd
+            x, y = dsb, -dcb
+            xd = dd * sb + dcb_bd
+            yd = -dd * cb + dsb_bd
+            xdd = ddd * sb + two_dd * cb * bd - dsb_bd * bd + dcb * bdd
+            ydd = -ddd * cb + two_dd * sb * bd + dcb_bd * bd + dsb * bdd
+        # inverse_kinematics(x, y, l1, l2), inlined (the same numbers); it raises the errors
+        c = (x * x + y * y - self._l1_sq - self._l2_sq) / self._two_l1_l2
+        if c > 1.0 + 1e-12:
+            inverse_kinematics(x, y, l1, l2)
+        if not c <= 1.0:  # = min(1.0, c)
+            c = 1.0
+        qk = math.acos(c)
+        if qk > KNEE_FLEXION_LIMIT:
+            inverse_kinematics(x, y, l1, l2)
+        qh = math.atan2(x, -y) + math.atan2(l2 * math.sin(qk), l1 + l2 * math.cos(qk))
         # inverse kinematics differentiated: J q' = p', J q'' = p'' - (J' q'),
         # J the forward-kinematics Jacobian at the solution, det J = l1 l2 sin(q_knee)
         a = qh - qk
         sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
-        j11, j12 = l1 * ch + l2 * ca, -l2 * ca
-        j21, j22 = l1 * sh + l2 * sa, -l2 * sa
+        l1sh, l1ch, l2sa, l2ca = l1 * sh, l1 * ch, l2 * sa, l2 * ca
+        j11, j12 = l1ch + l2ca, -l2ca
+        j21, j22 = l1sh + l2sa, -l2sa
         inv_det = 1.0 / (j11 * j22 - j12 * j21)
         dh = (j22 * xd - j12 * yd) * inv_det
         dk = (j11 * yd - j21 * xd) * inv_det
         da = dh - dk
-        bx = xdd + l1 * sh * dh * dh + l2 * sa * da * da
-        by = ydd - l1 * ch * dh * dh - l2 * ca * da * da
+        bx = xdd + l1sh * dh * dh + l2sa * da * da
+        by = ydd - l1ch * dh * dh - l2ca * da * da
         ddh = (j22 * bx - j12 * by) * inv_det
         ddk = (j11 * by - j21 * bx) * inv_det
         return qh, qk, dh, dk, ddh, ddk

@@ -4,7 +4,7 @@
 implementation: loops over the seven muscles, lists of per-muscle constants,
 one call of :func:`human_models.muscles.advance_fibre` per muscle and of
 :func:`human_models.neural.allocate_activations` per step. In CPython most
-of its 50 us go to the interpreter, not to the arithmetic (list indexing,
+of its 50 us went to the interpreter, not to the arithmetic (list indexing,
 loop and call overhead, multiplications by structural zeros: a hip muscle has
 no knee arm). :func:`build_step_kernel` writes the same computation out for
 one leg, every loop unrolled, every constant (F_max, l_opt, moment arms,
@@ -13,18 +13,25 @@ compiles it once; legs with the same constants share the compiled function.
 
 The kernel performs **the same floating-point operations in the same order**
 as the reference step, so the two give bit-identical results (checked by
-tests/human/test_human_kernel.py), with three kinds of exact rewrite only:
+tests/human/test_human_kernel.py, which compares the full state, signs of
+zeros included). It only rewrites exactly:
 
 * a constant product is formed once at build time the way Python forms it at
   run time (``0.04 * l_slack``, ``1.0 / l_opt``, ``4.0 * beta * K``), and
   ``1.0 * x`` is written ``x``;
 * a term multiplied by a structural zero (the knee arm of a hip-only muscle,
-  the tremor of a muscle without tremor) is left out: ``s + 0.0 * x == s``,
-  up to the sign of a zero sum, which no comparison or later product sees;
-* the exact line search of the allocation first checks the first breakpoint
-  (the only one reached in about 98 % of the Newton steps) and calls
-  :func:`human_models.neural._exact_line_search` for the rest, which gives
-  the same step.
+  an activation clipped to a zero lower bound, the tremor of a muscle without
+  tremor) is left out: ``s + 0.0 * x == s``;
+* ``x - c > 0`` is tested as ``x > c`` (the same truth value for floats), and
+  the excitation floor 0.01 is not tested where every term added to it is
+  non-negative;
+* with one substep the fibre step starts at the CE length of the capacity
+  computation; where ``l * (1/l_opt)`` equals ``l / l_opt`` (about half the
+  time) the force-length factor computed there is reused;
+* the exact line search of the allocation finds the first breakpoint ahead
+  with one division per muscle and returns there, as
+  :func:`human_models.neural._exact_line_search` does in about 98 % of the
+  Newton steps; otherwise it calls that function.
 
 The generated function is ``step(leg, q_hip, q_knee, qd_hip, qd_knee)``. It
 reads and writes the leg's state in the same objects as the reference step
@@ -36,6 +43,7 @@ unchanged and either step may follow the other.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Callable
 
 from .muscles import (
     _ECC,
@@ -50,10 +58,14 @@ from .muscles import (
 )
 from .neural import ALLOCATION_WEIGHT, _exact_line_search
 
+if TYPE_CHECKING:
+    from .leg import HumanLegModel
+
 __all__ = ["build_step_kernel", "kernel_source"]
 
 _MAX_ITERATIONS = 30  # allocate_activations' default
-_COMPILED: dict[str, object] = {}
+_COMPILED: dict[str, Callable] = {}  # source -> compiled kernel, the most recently used last
+_CACHE_SIZE = 32  # a sweep over many subjects keeps only the latest kernels (each ~30 kB of source)
 
 
 def _lit(x: float) -> str:
@@ -66,6 +78,8 @@ def _lit(x: float) -> str:
 
 
 class _Src:
+    """Lines of source with the current indentation."""
+
     def __init__(self) -> None:
         self.lines: list[str] = []
         self.depth = 0
@@ -80,8 +94,8 @@ class _Src:
         self.depth -= 1
 
 
-def _joint_attachments(leg):
-    """Per muscle: (hip attachment, knee attachment), each a ``_geo`` row or None, and the rows in order."""
+def _joint_attachments(leg: HumanLegModel) -> tuple[list, list]:
+    """Per muscle its hip and its knee attachment: two lists of ``leg._geo`` rows, None where it has none."""
     hip: list = [None] * leg.n
     knee: list = [None] * leg.n
     for row in leg._geo:
@@ -90,8 +104,13 @@ def _joint_attachments(leg):
     return hip, knee
 
 
-def kernel_source(leg) -> str:
-    """Source text of the step kernel for ``leg`` (a :class:`~human_models.leg.HumanLegModel`)."""
+def kernel_source(leg: HumanLegModel) -> str:
+    """Source text of the step kernel for ``leg``.
+
+    Comment lines ``# section: NAME`` mark the parts of the step (sensing,
+    capacities, allocation, excitations, geometry, fibres, write-back,
+    intention), for profiling.
+    """
     p = leg.p
     n = leg.n
     imp = p.impairments
@@ -134,6 +153,7 @@ def kernel_source(leg) -> str:
             if att is not None and att[2]:
                 s(f"arm_{j}{i} = arm_{j}_list[{i}]; rate_{j}{i} = rate_{j}_list[{i}]")
     # 1. sensing: voluntary delay line
+    s("# section: sensing")
     cap = leg._vol_line.capacity
     s("line = leg._vol_line")
     s(f"top = (line.index + 1) % {cap}")
@@ -149,12 +169,12 @@ def kernel_source(leg) -> str:
         s("w2 = dh_i - dk_i")
         s("h0 = sn * w2 * w2")
         s("h1 = -sn * dh_i * dh_i")
-        s(f"g0 = {_lit(dyn.g1)} * sin(qh_i)")
-        s(f"g1 = {_lit(dyn.g2)} * sin(qh_i - qk_i)")
+        s(f"gr0 = {_lit(dyn.g1)} * sin(qh_i)")
+        s(f"gr1 = {_lit(dyn.g2)} * sin(qh_i - qk_i)")
         s(f"m00 = {_lit(dyn.j1)} + 2 * c + {_lit(dyn.j2)}")
         s(f"m01 = -(c + {_lit(dyn.j2)})")
-        s("b0 = h0 + g0 + h1 + g1")
-        s("b1 = -(h1 + g1)")
+        s("b0 = h0 + gr0 + h1 + gr1")
+        s("b1 = -(h1 + gr1)")
         s("fh = m00 * ddh_i + m01 * ddk_i + b0")
         s(f"fk = m01 * ddh_i + {_lit(dyn.j2)} * ddk_i + b1")
     else:
@@ -164,20 +184,23 @@ def kernel_source(leg) -> str:
     s(f"tau_h = {ffs}fh + {_lit(kp[0])} * (qh_i - dq[0]) + {_lit(kd[0])} * (dh_i - dq[2])")
     s(f"tau_k = {ffs}fk + {_lit(kp[1])} * (qk_i - dq[1]) + {_lit(kd[1])} * (dk_i - dq[3])")
     # 3. capacities and the internal model's passive torque
+    s("# section: capacities")
     pc01 = pc * MIN_ACTIVATION
     for i in L:
         s(f"ln{i} = l{i} / {_lit(lopt[i])}")
-        terms = []
-        if has_h[i]:
-            terms.append(f"{arm(hip_att[i], 'rate', i)} * qd_hip")
-        if has_k[i]:
-            terms.append(f"{arm(knee_att[i], 'rate', i)} * qd_knee")
-        s(f"sv{i} = ({' + '.join(terms)}) / {_lit(lopt[i])}")
-        s(f"d = (ln{i} - 1.0) / {_lit(FL_WIDTH)}")
-        s("ad = d if d >= 0.0 else -d")
+        if leg._spastic_gain[i] > 0.0:  # only the spastic reflex reads the lengthening velocity
+            terms = []
+            if has_h[i]:
+                terms.append(f"{arm(hip_att[i], 'rate', i)} * qd_hip")
+            if has_k[i]:
+                terms.append(f"{arm(knee_att[i], 'rate', i)} * qd_knee")
+            s(f"sv{i} = ({' + '.join(terms)}) / {_lit(lopt[i])}")
+        s(f"dn{i} = d = (ln{i} - 1.0) / {_lit(FL_WIDTH)}")
+        s(f"adn{i} = ad = d if d >= 0.0 else -d")
         s(f"x = x{i}")
         s(f"fv = (1.0 + x) / (1.0 - {_lit(FV_K)} * x) if x <= 0.0 else ({_lit(_ECC_NUM)} * x + 1.0) / ({_lit(_ECC)} * x + 1.0)")
-        s(f"fcap = {_lit(fmax[i])} * exp({_lit(FL_C)} * ad * ad * ad) * fv")
+        s(f"fl{i} = fl = exp({_lit(FL_C)} * ad * ad * ad)")
+        s(f"fcap = {_lit(fmax[i])} * fl * fv")
         inner = f"{_lit(fmax[i])} * d * d + {_lit(MIN_ACTIVATION)} * fcap"
         pos = f"({inner})" if pc == 1.0 else f"{_lit(pc)} * ({inner})"
         s(f"fpe = {pos} if d > 0.0 else {_lit(pc01)} * fcap")
@@ -192,9 +215,11 @@ def kernel_source(leg) -> str:
     s(f"rtop = (line.index + 1) % {rl.capacity}")
     s("line.index = rtop")
     s("rbuf = line.buffer")
-    s(f"rbuf[rtop] = [{', '.join(f'ln{i}' for i in L)}, {', '.join(f'sv{i}' for i in L)}]")
+    velocities = ", ".join(f"sv{i}" if leg._spastic_gain[i] > 0.0 else "0.0" for i in L)
+    s(f"rbuf[rtop] = [{', '.join(f'ln{i}' for i in L)}, {velocities}]")
     # allocation: allocate_activations with its exact line search, unrolled
     inv_w = 1.0 / ALLOCATION_WEIGHT
+    s("# section: allocation")
     s("warm = leg._warm")
     s("lam0 = warm[0]; lam1 = warm[1]")
     s("it = 0")
@@ -214,10 +239,25 @@ def kernel_source(leg) -> str:
             s(f"zr{i} = z{i} = ck{i} * lam1")
         else:
             raise ValueError(f"muscle {i} crosses neither hip nor knee")
-        s(f"if z{i} <= {_lit(lower[i])}:")
-        s(f"    z{i} = {_lit(lower[i])}")
-        s(f"elif z{i} >= {_lit(upper[i])}:")
-        s(f"    z{i} = {_lit(upper[i])}")
+        lo, hi = _lit(lower[i]), _lit(upper[i])
+        accumulate = []
+        if has_h[i]:
+            accumulate.append(f"f0 += ch{i} * z{i}")
+        if has_k[i]:
+            accumulate.append(f"f1 += ck{i} * z{i}")
+        s(f"if z{i} <= {lo}:")
+        s.indent()
+        s(f"z{i} = {lo}")
+        if lower[i] != 0.0:  # f += A 0 leaves f as it is
+            for line in accumulate:
+                s(line)
+        s.dedent()
+        s(f"elif z{i} >= {hi}:")
+        s.indent()
+        s(f"z{i} = {hi}")
+        for line in accumulate:
+            s(line)
+        s.dedent()
         s("else:")
         s.indent()
         if has_h[i]:
@@ -226,11 +266,9 @@ def kernel_source(leg) -> str:
             s(f"j01 += ch{i} * ck{i}")
         if has_k[i]:
             s(f"j11 += ck{i} * ck{i}")
+        for line in accumulate:
+            s(line)
         s.dedent()
-        if has_h[i]:
-            s(f"f0 += ch{i} * z{i}")
-        if has_k[i]:
-            s(f"f1 += ck{i} * z{i}")
     s(f"if abs(f0) + abs(f1) <= tol or it >= {_MAX_ITERATIONS}:")
     s("    break")
     s("det = j00 * j11 - j01 * j01")
@@ -247,17 +285,24 @@ def kernel_source(leg) -> str:
             s(f"g{i} = ch{i} * d0")
         else:
             s(f"g{i} = ck{i} * d1")
-        s(f"if g{i} != 0.0:")
-        s.indent()
-        s(f"if {_lit(lower[i])} < zr{i} < {_lit(upper[i])}:")
-        s(f"    slope += g{i} * g{i}")
-        s(f"t_e = ({_lit(lower[i])} - zr{i}) / g{i}")
-        s("if 0.0 < t_e < first:")
-        s("    first = t_e")
-        s(f"t_e = ({_lit(upper[i])} - zr{i}) / g{i}")
-        s("if 0.0 < t_e < first:")
-        s("    first = t_e")
-        s.dedent()
+        # _exact_line_search's slope and its first breakpoint ahead: for g > 0 the bound
+        # z crosses first is the lower one if z is below it, else the upper one (and
+        # mirrored for g < 0); the other breakpoint is behind or farther
+        lo, hi = _lit(lower[i]), _lit(upper[i])
+        for sign, near, far, below, above in ((">", lo, hi, "<", ">"), ("<", hi, lo, ">", "<")):
+            s(f"{'if' if sign == '>' else 'elif'} g{i} {sign} 0.0:")
+            s.indent()
+            s(f"if zr{i} {below} {near}:")
+            s(f"    t_e = ({near} - zr{i}) / g{i}")
+            s("    if t_e < first:")
+            s("        first = t_e")
+            s(f"elif zr{i} {below} {far}:")
+            s(f"    if zr{i} {above} {near}:")
+            s(f"        slope += g{i} * g{i}")
+            s(f"    t_e = ({far} - zr{i}) / g{i}")
+            s("    if t_e < first:")
+            s("        first = t_e")
+            s.dedent()
     # the first breakpoint: _exact_line_search returns there with t = 0 when the
     # derivative changes sign before it (or when there is none)
     s("if first == inf or df + slope * first >= 0.0:")
@@ -272,6 +317,7 @@ def kernel_source(leg) -> str:
     s.dedent()
     s("warm[0] = lam0; warm[1] = lam1")
     # 4. excitations
+    s("# section: excitations")
     lags = leg._lags
     rcap = rl.capacity
     for lag in sorted(set(lags)):
@@ -290,44 +336,63 @@ def kernel_source(leg) -> str:
     for i in L:
         row = f"row{lags[i]}"
         s(f"e = {_lit(MIN_ACTIVATION)} + z{i}")
-        s(f"stretch = {row}[{i}] - {_lit(l_off)}")
-        s("if stretch > 0.0:")
-        s(f"    e += {_lit(g_l)} * stretch")
+        s(f"if {row}[{i}] > {_lit(l_off)}:")
+        s(f"    e += {_lit(g_l)} * ({row}[{i}] - {_lit(l_off)})")
         gs_i = leg._spastic_gain[i]
         if gs_i > 0.0:
-            s(f"over = {row}[{n + i}] - {_lit(thr)}")
-            s("if over > 0.0:")
-            s(f"    e += {_lit(gs_i)} * over")
+            s(f"if {row}[{n + i}] > {_lit(thr)}:")
+            s(f"    e += {_lit(gs_i)} * ({row}[{n + i}] - {_lit(thr)})  # Lance 1980")
         sign = leg._tremor_sign[i]
         if amplitude > 0.0 and sign != 0.0:
             s(f"tr = {_lit(sign)} * tremor")
             s("if tr > 0.0:")
             s("    e += tr")
-        s(f"if e < {_lit(MIN_ACTIVATION)}:")
-        s(f"    e = {_lit(MIN_ACTIVATION)}")
-        s("elif e > 1.0:")
-        s("    e = 1.0")
+        if lower[i] >= 0.0 and g_l >= 0.0:
+            # every term added to 0.01 + z (z >= lower >= 0) is positive: e >= 0.01 already
+            s("if e > 1.0:")
+            s("    e = 1.0")
+        else:
+            s(f"if e < {_lit(MIN_ACTIVATION)}:")
+            s(f"    e = {_lit(MIN_ACTIVATION)}")
+            s("elif e > 1.0:")
+            s("    e = 1.0")
         s(f"e{i} = e")
     # 5. muscles over the substeps
+    s("# section: geometry")
     if m > 1:
         s(f"for k in range(1, {m + 1}):")
         s.indent()
         s(f"tau = {_lit(h)} * k")
     else:
-        s(f"tau = {_lit(h)} * 1")
-    s(f"phi_h = {_lit(math.pi)} - (q_hip + qd_hip * tau)")
-    s(f"phi_k = {_lit(math.pi)} - (q_knee + qd_knee * tau)")
+        if h * 1 != dt:
+            raise ValueError(f"one substep of {h!r} s is not the step {dt!r} s")
+        s(f"tau = {_lit(h)}")
+    # the joint state at the substep's end (with one substep: at t + dt, the torques' too)
+    s("qh_end = q_hip + qd_hip * tau")
+    s("qk_end = q_knee + qd_knee * tau")
+    s(f"phi_h = {_lit(math.pi)} - qh_end")
+    s(f"phi_k = {_lit(math.pi)} - qk_end")
     for i in L:
         s(f"length{i} = {_lit(leg._l0[i])}")
+    # attachments with the same arm curve (RF and VAS at the knee) share its argument,
+    # cosine and sine: the same expressions, formed once
+    curves: dict[tuple, str] = {}
     for i, is_knee, cosine, scale, phi0, r_max, c_dl, sin_ref, c_arm, c_rate in leg._geo:
         phi = "phi_k" if is_knee else "phi_h"
         j = "k" if is_knee else "h"
         if cosine:
-            s(f"arg = {_lit(scale)} * ({phi} - {_lit(phi0)})")
-            s(f"r = {_lit(r_max)} * cos(arg)")
-            s(f"length{i} += {_lit(c_dl)} * (sin(arg) - {_lit(sin_ref)})")
-            s(f"arm_{j}{i} = {_lit(c_arm)} * r")
-            s(f"rate_{j}{i} = {_lit(c_rate)} * r")
+            key = (is_knee, scale, phi0, r_max)
+            if key not in curves:
+                name = curves[key] = f"{len(curves)}"
+                s(f"arg{name} = {_lit(scale)} * ({phi} - {_lit(phi0)})")
+                s(f"r{name} = {_lit(r_max)} * cos(arg{name})")
+                s(f"sin{name} = sin(arg{name})")
+            name = curves[key]
+            s(f"length{i} += {_lit(c_dl)} * (sin{name} - {_lit(sin_ref)})")
+            # c_arm is the direction +-1 for a cosine arm: (+-1.0) r = +-r exactly
+            arm_expr = f"r{name}" if c_arm == 1.0 else (f"-r{name}" if c_arm == -1.0 else f"{_lit(c_arm)} * r{name}")
+            s(f"arm_{j}{i} = {arm_expr}")
+            s(f"rate_{j}{i} = {_lit(c_rate)} * r{name}")
         else:
             s(f"length{i} += {_lit(c_dl)} * ({phi} - {_lit(phi0)})")
     decay = leg._act_decay
@@ -339,6 +404,7 @@ def kernel_source(leg) -> str:
     dfv_ecc = (FV_N - 1.0) * (1.0 + _ECC)
     half_w = 0.5 * FL_WIDTH
     be_rest = 1.0 - FL_WIDTH
+    s("# section: fibres")
     for i in L:  # advance_fibre, inlined
         inv_lopt = 1.0 / lopt[i]
         vm = vmax[i] * lopt[i]
@@ -354,23 +420,32 @@ def kernel_source(leg) -> str:
         s("else:")
         s("    fse = kse = 0.0")
         s(f"ln = l_ce * {_lit(inv_lopt)}")
+        if m == 1:
+            s(f"if ln == ln{i}:")
+            s(f"    d = dn{i}; ad = adn{i}; fl = fl{i}")
+            s("else:")
+            s.indent()
         s(f"d = (ln - 1.0) / {_lit(FL_WIDTH)}")
         s("ad = d if d >= 0.0 else -d")
         s(f"fl = exp({_lit(FL_C)} * ad * ad * ad)")
+        if m == 1:
+            s.dedent()
         s(f"dfl = fl * {_lit(FL_C)} * 3.0 * d * ad / {_lit(FL_WIDTH)} * {_lit(inv_lopt)}")
+        # the parallel (l > l_opt) and buffer (l < (1 - w) l_opt) elements are never both
+        # stretched: force = fse - fpe + fbe and kse + kpe - kbe without the zero terms
         s("if d > 0.0:")
         s("    fpe = d * d")
-        s(f"    kpe = 2.0 * d / {_lit(FL_WIDTH)} * {_lit(inv_lopt)}")
-        s("else:")
-        s("    fpe = kpe = 0.0")
-        s(f"db = (ln - {_lit(be_rest)}) / {_lit(half_w)}")
-        s("if db < 0.0:")
+        s("    force = fse - fpe")
+        s(f"    k_sum = kse + 2.0 * d / {_lit(FL_WIDTH)} * {_lit(inv_lopt)}")
+        s(f"elif ln < {_lit(be_rest)}:")
+        s(f"    db = (ln - {_lit(be_rest)}) / {_lit(half_w)}")
         s("    fbe = db * db")
-        s(f"    kbe = 2.0 * db / {_lit(half_w)} * {_lit(inv_lopt)}")
+        s("    force = fse + fbe")
+        s(f"    k_sum = kse - 2.0 * db / {_lit(half_w)} * {_lit(inv_lopt)}")
         s("else:")
-        s("    fbe = kbe = 0.0")
+        s("    force = fse")
+        s("    k_sum = kse")
         s("active = a * fl")
-        s("force = fse - fpe + fbe")
         s("if force <= active:")
         s(f"    b = active + {_lit(beta)} + force * {_lit(FV_K)}")
         s("    c = active - force")
@@ -385,7 +460,7 @@ def kernel_source(leg) -> str:
         s(f"    den_v = {_lit(_ECC)} * x + 1.0")
         s(f"    fv = ({_lit(_ECC_NUM)} * x + 1.0) / den_v")
         s(f"    dfv = {_lit(dfv_ecc)} / (den_v * den_v)")
-        s("num = kse + kpe - kbe + a * dfl * fv")
+        s("num = k_sum + a * dfl * fv")
         s(f"den = (active * dfv + {_lit(beta)}) / {_lit(vm)}")
         s("jac = -num / den")
         s("if jac > 0.0:")
@@ -393,15 +468,16 @@ def kernel_source(leg) -> str:
         s(f"v = x * {_lit(vm)}")
         s(f"l{i} = l_new = l_ce + {_lit(h)} * v / (1.0 - {_lit(h)} * jac)")
         s(f"strain = (length{i} - l_new - {_lit(ls)}) / {_lit(ls)}")
-        s(f"f{i} = {_lit(fmax[i])} * (strain / {_lit(eps)}) ** 2 if strain > 0.0 else 0.0")
+        s(f"fo{i} = {_lit(fmax[i])} * (strain / {_lit(eps)}) ** 2 if strain > 0.0 else 0.0")
         s(f"x{i} = v / {_lit(vm)}")
     if m > 1:
         s.dedent()
     # state back into the leg's lists
+    s("# section: write-back")
     s(f"lce[:] = ({lce},)")
     s(f"xs[:] = ({', '.join(f'x{i}' for i in L)},)")
     s(f"act[:] = ({', '.join(f'a{i}' for i in L)},)")
-    s(f"leg.forces[:] = ({', '.join(f'f{i}' for i in L)},)")
+    s(f"leg.forces[:] = ({', '.join(f'fo{i}' for i in L)},)")
     s(f"leg._len[:] = ({', '.join(f'length{i}' for i in L)},)")
     for i in L:
         for att, j in ((hip_att[i], "h"), (knee_att[i], "k")):
@@ -409,20 +485,25 @@ def kernel_source(leg) -> str:
                 s(f"arm_{j}_list[{i}] = arm_{j}{i}; rate_{j}_list[{i}] = rate_{j}{i}")
     # 6. outputs at t + dt
     s(f"t = leg.time = leg.time + {_lit(dt)}")
-    s(f"th = {_lit(-imp.hip_stiffness)} * (q_hip + qd_hip * {_lit(dt)} - {_lit(imp.hip_rest_angle)})")
-    s(f"tk = {_lit(-imp.knee_stiffness)} * (q_knee + qd_knee * {_lit(dt)} - {_lit(imp.knee_rest_angle)})")
+    if m > 1:  # h * m may differ from dt in the last bit
+        s(f"qh_end = q_hip + qd_hip * {_lit(dt)}")
+        s(f"qk_end = q_knee + qd_knee * {_lit(dt)}")
+    s(f"th = {_lit(-imp.hip_stiffness)} * (qh_end - {_lit(imp.hip_rest_angle)})")
+    s(f"tk = {_lit(-imp.knee_stiffness)} * (qk_end - {_lit(imp.knee_rest_angle)})")
     for i in L:
         if has_h[i]:
-            s(f"th += {arm(hip_att[i], 'arm', i)} * f{i}")
+            s(f"th += {arm(hip_att[i], 'arm', i)} * fo{i}")
         if has_k[i]:
-            s(f"tk += {arm(knee_att[i], 'arm', i)} * f{i}")
+            s(f"tk += {arm(knee_att[i], 'arm', i)} * fo{i}")
     s("leg.tau_hip = th")
     s("leg.tau_knee = tk")
+    s("# section: intention")
     s("qi = leg.intended = leg.intention.evaluate(t)")
     s("qh = qi[0]")
     s("qa = qh - qi[1]")
     l1, l2 = leg._l1, leg._l2
     s(f"leg.ankle_intended = ({_lit(l1)} * sin(qh) + {_lit(l2)} * sin(qa), {_lit(-l1)} * cos(qh) - {_lit(l2)} * cos(qa))")
+    s("# section: end")
     s.dedent()
     return "\n".join(s.lines) + "\n"
 
@@ -433,13 +514,14 @@ def _noise_block() -> int:
     return _NOISE_BLOCK
 
 
-def build_step_kernel(leg):
+def build_step_kernel(leg: HumanLegModel) -> Callable[..., None]:
     """The compiled step kernel of ``leg``: ``kernel(leg, q_hip, q_knee, qd_hip, qd_knee)``.
 
-    Legs whose constants give the same source share one compiled function.
+    Legs whose constants give the same source share one compiled function
+    (the :data:`_CACHE_SIZE` most recently used are kept; building one takes ~30 ms).
     """
     src = kernel_source(leg)
-    fn = _COMPILED.get(src)
+    fn = _COMPILED.pop(src, None)
     if fn is None:
         namespace = {
             "exp": math.exp,
@@ -451,5 +533,7 @@ def build_step_kernel(leg):
         }
         exec(compile(src, "<human_models.step_kernel>", "exec"), namespace)
         fn = namespace["step"]
-        _COMPILED[src] = fn
+        while len(_COMPILED) >= _CACHE_SIZE:
+            del _COMPILED[next(iter(_COMPILED))]
+    _COMPILED[src] = fn
     return fn
