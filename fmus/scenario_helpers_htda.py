@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 
+from controllers.hybrid import swing_gate
 from cosim.component import Component
 from cosim.errors import ParameterError
 from cosim.ports import inp, out, par
 
-__all__ = ["ConstraintTorque"]
+__all__ = ["ConstraintTorque", "SwingForceGate"]
 
 
 class ConstraintTorque(Component):
@@ -73,6 +74,68 @@ class ConstraintTorque(Component):
         th = (l1 * c1 + l2 * c2) * fx + (l1 * s1 + l2 * s2) * fy
         tk = -l2 * c2 * fx - l2 * s2 * fy
         y[0], y[1], y[2] = th, tk, math.hypot(th, tk)
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self._compute()
+
+    def _get_state(self):
+        return None
+
+    def _set_state(self, state) -> None:
+        return None
+
+
+class SwingForceGate(Component):
+    """The interaction force seen by the interaction layer in the swing phase only.
+
+    Yang 2024, Sec. III-C and Fig. 8: "during the swing phase, the interaction
+    algorithm takes effect and updates the reference trajectory based on the
+    virtual interactive forces"; "this study does not consider physical
+    human-robot interaction during the stance phase". ``F_out = g(s) F_in``
+    with ``g`` the smooth swing gate of :func:`controllers.hybrid.swing_gate`
+    (1 in swing, 0 in stance) at the gait phase ``s = phase / (2 pi)`` of the
+    reference generator (the DMP's phase).
+
+    Ports
+    -----
+    F_x, F_y : input [N]
+        Virtual interaction force at the ankle.
+    phase : input [rad]
+        Gait phase of the reference (the DMP's phase state).
+    F_gated_x, F_gated_y : output [N]
+        The force times the gate.
+    gate : output [1]
+        g(s).
+    swing_start, swing_end, swing_blend : parameter [1]
+        Toe-off and heel-strike phases and the switch width (fractions of the cycle).
+    """
+
+    PORTS = (
+        inp("F_x", "N", 0.0, "virtual interaction force x"),
+        inp("F_y", "N", 0.0, "virtual interaction force y"),
+        inp("phase", "rad", 0.0, "gait phase of the reference"),
+        out("F_gated_x", "N", 0.0, "interaction force x in swing, 0 in stance"),
+        out("F_gated_y", "N", 0.0, "interaction force y in swing, 0 in stance"),
+        out("gate", "1", 1.0, "swing gate"),
+        par("swing_start", "1", 0.6, "gait phase of toe-off", min=0.0, max=1.0),
+        par("swing_end", "1", 1.0, "gait phase of heel strike", min=0.0, max=1.0),
+        par("swing_blend", "1", 0.05, "width of the stance/swing switch", min=0.0, max=0.5),
+    )
+    PERIOD_NS = 1_250_000
+    FEEDTHROUGH = {name: ("F_x", "F_y", "phase") for name in ("F_gated_x", "F_gated_y", "gate")}
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        p = self.p
+        self._edges = (float(p["swing_start"]), float(p["swing_end"]), float(p["swing_blend"]))
+        if self._edges[0] == self._edges[1]:
+            raise ParameterError(f"{self.name}: swing_start = swing_end = {self._edges[0]!r}: the swing phase is empty")
+        self._compute()
+
+    def _compute(self) -> None:
+        u, y = self.u, self.y
+        g = swing_gate(u[2] / (2.0 * math.pi), *self._edges)
+        y[0], y[1], y[2] = g * u[0], g * u[1], g
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()

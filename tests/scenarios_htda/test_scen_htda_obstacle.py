@@ -108,3 +108,16 @@ def test_scen_htda_constraint_torque_is_jacobian_transpose():
     got = np.array([c.get("tau_n_hip"), c.get("tau_n_knee")])
     assert_allclose(got, want, rtol=1e-7)
     assert_allclose(c.get("tau_n"), np.linalg.norm(want), rtol=1e-7)
+
+
+@pytest.mark.parametrize("phase, gate", [(0.3, 0.0), (0.8, 1.0), (0.6, 0.5), (0.0, 0.5)])
+def test_swing_force_gate_passes_the_force_in_swing_only(phase, gate):
+    from fmus.scenario_helpers_htda import SwingForceGate
+
+    c = SwingForceGate(name="gate")
+    c.initialize(0)
+    for n, v in (("F_x", 12.0), ("F_y", -30.0), ("phase", 2 * math.pi * phase)):
+        c.set(n, v)
+    c.do_step(0, c.period_ns)
+    assert_allclose([c.get("gate"), c.get("F_gated_x"), c.get("F_gated_y")], [gate, 12.0 * gate, -30.0 * gate],
+                    rtol=0, atol=1e-12)
