@@ -109,6 +109,8 @@ def scenario_figures(scn, runs, summary: dict, out_dir: Path) -> list[Path]:
                     sel = data["time"] >= t0
                     ax.plot(_series(data, ref[0], where)[sel], _series(data, ref[1], where)[sel], "k--", lw=1.0, label="reference")
                 ax.set_xlabel(spec.get("xlabel", spec["x"]))
+                if not spec.get("ylabel"):
+                    ax.set_ylabel(spec["y"])
                 ax.set_aspect("equal", adjustable="datalim")
             elif kind == "bars":
                 metrics = spec.get("metrics", [])

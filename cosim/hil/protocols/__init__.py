@@ -8,11 +8,14 @@ ones.
 
 >>> proto = get_protocol("mit", model="AK80-9", motor_ids=(1, 2))
 >>> drives = get_protocol("cia402", node_ids=(1, 2), rated_torque=10.0)
+>>> scas = get_protocol("sca", model="PR60-100-80", motor_ids=(1, 2))
 
 Built-ins: ``mit`` (:class:`~cosim.hil.protocols.mit_protocol.MitProtocol`,
-MIT mini-cheetah frames) and ``cia402``
+MIT mini-cheetah frames), ``cia402``
 (:class:`~cosim.hil.protocols.cia402_protocol.Cia402Protocol`, CANopen CiA
-402 drives in cyclic synchronous torque mode over PDOs and SYNC).
+402 drives in cyclic synchronous torque mode over PDOs and SYNC) and ``sca``
+(:class:`~cosim.hil.protocols.sca_protocol.ScaProtocol`, INNFOS / MINTASCA
+SCA actuators in current mode; codec in :mod:`cosim.hil.protocols.sca`).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ class ProtocolError(HILError, ValueError):
 _BUILTINS: dict[str, str | Callable[..., Any]] = {
     "mit": "cosim.hil.protocols.mit_protocol:MitProtocol",
     "cia402": "cosim.hil.protocols.cia402_protocol:Cia402Protocol",
+    "sca": "cosim.hil.protocols.sca_protocol:ScaProtocol",
 }
 
 
