@@ -640,48 +640,59 @@ def _run_hil(
     local.master.terminate()
     del local
     master.initialize(stop_ns)
-    if master.base_ns != period_ns:
-        raise HILError(f"scenario {scn.label}: controller-side base tick {master.base_ns} ns is not the loop period {period_ns} ns")
-    init_s = _time.perf_counter() - t_init
-
+    # from here on results.csv is open: an error before the loop (a bad bus file, a node
+    # that does not start) closes it with what it has and stops what was started
     node = None
-    node_stats: dict = {}
-    if bus == "virtual":
-        from functools import partial
+    trace = None
+    try:
+        if master.base_ns != period_ns:
+            raise HILError(f"scenario {scn.label}: controller-side base tick {master.base_ns} ns is not the loop period {period_ns} ns")
+        init_s = _time.perf_counter() - t_init
+        node_stats: dict = {}
+        if bus == "virtual":
+            from functools import partial
 
-        factory = partial(
-            _plant_factory, scenario, overrides, variant, side if len(side) > 1 else spec.plant, spec.joints,
-            sensor_names, node_record, spec.sensor_base_id, spec.plant_clock,
+            factory = partial(
+                _plant_factory, scenario, overrides, variant, side if len(side) > 1 else spec.plant, spec.joints,
+                sensor_names, node_record, spec.sensor_base_id, spec.plant_clock,
+            )
+            node = start_hub_with_mit_node(
+                protocol_options, factory, command_timeout_s=spec.command_timeout, hold_until_command=True,
+                realtime_priority=10,  # as the loop: the node must not starve behind it (quiet fallback)
+                disable_gc=True, protocol=spec.protocol,
+            )
+            proc, stop_event, port, node_stats_q = node
+            opts = (("host", "127.0.0.1"), ("port", port))
+            if spec.protocol != "mit":
+                # CiA 402 sends RPDOs that get no reply of their own, then the SYNC: without TCP_NODELAY
+                # the client's Nagle holds the SYNC until the hub's delayed ACK (40 ms) and the node
+                # answers in bursts (MIT: a reply to every frame carries the ACK)
+                opts += (("tcp_tune", True),)
+            config = BusConfig("socketcand", "vcan0", 1_000_000, opts)
+        else:
+            try:
+                raw = tomllib.loads(Path(bus).read_text())
+            except (OSError, tomllib.TOMLDecodeError) as exc:
+                raise HILError(f"hil bus file {bus}: {exc}") from exc
+            config = BusConfig.from_dict(raw)
+        trace = TraceRecorder(out / "trace.asc")
+        loop_cfg = LoopConfig(
+            rate_hz=spec.rate_hz, realtime_priority=10,
+            watchdog=WatchdogConfig(
+                feedback_timeout_s=spec.feedback_timeout, safe_state=spec.safe_state,
+                sensor_timeout_s=spec.sensor_timeout if receiver is not None else None,
+            ),
         )
-        node = start_hub_with_mit_node(
-            protocol_options, factory, command_timeout_s=spec.command_timeout, hold_until_command=True,
-            realtime_priority=10,  # as the loop: the node must not starve behind it (quiet fallback)
-            disable_gc=True, protocol=spec.protocol,
-        )
-        proc, stop_event, port, node_stats_q = node
-        opts = (("host", "127.0.0.1"), ("port", port))
-        if spec.protocol != "mit":
-            # CiA 402 sends RPDOs that get no reply of their own, then the SYNC: without TCP_NODELAY
-            # the client's Nagle holds the SYNC until the hub's delayed ACK (40 ms) and the node
-            # answers in bursts (MIT: a reply to every frame carries the ACK)
-            opts += (("tcp_tune", True),)
-        config = BusConfig("socketcand", "vcan0", 1_000_000, opts)
-    else:
-        try:
-            raw = tomllib.loads(Path(bus).read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise HILError(f"hil bus file {bus}: {exc}") from exc
-        config = BusConfig.from_dict(raw)
-    trace = TraceRecorder(out / "trace.asc")
-    loop_cfg = LoopConfig(
-        rate_hz=spec.rate_hz, realtime_priority=10,
-        watchdog=WatchdogConfig(
-            feedback_timeout_s=spec.feedback_timeout, safe_state=spec.safe_state,
-            sensor_timeout_s=spec.sensor_timeout if receiver is not None else None,
-        ),
-    )
-    wall0 = _time.perf_counter()
-    can_bus = open_bus(config)
+        wall0 = _time.perf_counter()
+        can_bus = open_bus(config)
+    except BaseException:
+        if node is not None:
+            node[1].set()
+            node[0].join(timeout=5)
+        if trace is not None:
+            trace.close()
+        master.terminate()
+        raise
     # no cyclic garbage collection during the loop (a full collection can pause it for
     # tens of ms); reference counting still frees everything else
     import gc

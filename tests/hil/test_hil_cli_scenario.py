@@ -81,3 +81,14 @@ def test_protocol_chosen_by_name_in_the_hil_table(tmp_path):
     # a protocol option the protocol does not take, named with the protocol
     with pytest.raises(HILError, match=r"hil.protocol_options for 'cia402': .*unexpected keyword argument 'gain'"):
         run_hil(SCN, tmp_path / "b", overrides={"hil.protocol": "cia402", "hil.protocol_options": {"gain": 2.0}})
+
+
+def test_bad_bus_file_after_initialisation_closes_results_and_names_the_file(tmp_path):
+    # the controller side is initialised (results.csv open) before the bus file is read:
+    # the error names the file, and results.csv is closed with its header written
+    bus = tmp_path / "bus.toml"
+    bus.write_text("interface = [\n")
+    with pytest.raises(HILError, match=r"hil bus file .*bus\.toml"):
+        run_hil(SCN, tmp_path / "o", bus=str(bus), overrides=RELAXED)
+    header = (tmp_path / "o" / "results.csv").read_text().splitlines()
+    assert len(header) == 1 and header[0].startswith("time [s],")
