@@ -502,6 +502,17 @@ class ScaRequest:
     value: float | None = None
 
 
+
+def _iq24_value(cmd: int, raw: int, current_full_scale: float | None, what: str) -> float:
+    """The value of a 4-byte IQ24 field of ``cmd``: current and velocity in their full scales."""
+    if cmd in _CURRENT_CODES:
+        if current_full_scale is None:
+            raise ScaCodecError(f"SCA {what} {cmd:#04x} (current): needs current_full_scale")
+        return iq_to_float(raw, 24, current_full_scale)
+    if cmd in _VELOCITY_CODES:
+        return iq_to_float(raw, 24, VELOCITY_FULL_SCALE_RPM)
+    return iq_to_float(raw, 24)
+
 def decode_request(data: bytes, current_full_scale: float | None = None) -> ScaRequest:
     """A request payload, as a drive decodes it (for simulated drives and tests).
 
@@ -521,15 +532,7 @@ def decode_request(data: bytes, current_full_scale: float | None = None) -> ScaR
         return ScaRequest(cmd, "write1", data[1])
     if n == 5 and cmd in _WRITE3:
         raw = int.from_bytes(data[1:5], "big", signed=True)
-        if cmd in _CURRENT_CODES:
-            if current_full_scale is None:
-                raise ScaCodecError(f"SCA request {cmd:#04x} (current): needs current_full_scale")
-            value = iq_to_float(raw, 24, current_full_scale)
-        elif cmd in _VELOCITY_CODES:
-            value = iq_to_float(raw, 24, VELOCITY_FULL_SCALE_RPM)
-        else:
-            value = iq_to_float(raw, 24)
-        return ScaRequest(cmd, "write3", raw, value)
+        return ScaRequest(cmd, "write3", raw, _iq24_value(cmd, raw, current_full_scale, "request"))
     raise ScaCodecError(f"SCA request: code {cmd:#04x} with {n} bytes is not a request of this codec")
 
 
@@ -693,15 +696,7 @@ def decode_reply(data: bytes, current_full_scale: float | None = None) -> ScaRep
         return ScaReply(cmd, "read2", raw / (IQ10 if cmd == READ_VOLTAGE else IQ8), raw)
     if cmd in _READ3 and n == 5:
         raw = int.from_bytes(data[1:5], "big", signed=True)
-        if cmd in _CURRENT_CODES:
-            if current_full_scale is None:
-                raise ScaCodecError(f"SCA reply {cmd:#04x} (current): needs current_full_scale")
-            value = iq_to_float(raw, 24, current_full_scale)
-        elif cmd in _VELOCITY_CODES:
-            value = iq_to_float(raw, 24, VELOCITY_FULL_SCALE_RPM)
-        else:
-            value = iq_to_float(raw, 24)
-        return ScaReply(cmd, "read3", value, raw)
+        return ScaReply(cmd, "read3", _iq24_value(cmd, raw, current_full_scale, "reply"), raw)
     if n == 2:
         if cmd in _READ1:
             return ScaReply(cmd, "read1", data[1], data[1])
