@@ -80,6 +80,39 @@ class ComponentSlave(Fmi2Slave):
                     getter=self._list_getter(comp.y, i),
                 )
             self.register_variable(var, nested=False)
+        # Real inputs and outputs by value reference, for get_real / set_real below
+        by_name = {var.name: vr for vr, var in self.vars.items()}
+        self._real_get = {}
+        self._real_set = {}
+        for port in comp.ports.values():
+            if port.type is not PortType.REAL or port.causality is Causality.PARAMETER:
+                continue
+            vr = by_name[port.name]
+            if port.causality is Causality.INPUT:
+                self._real_get[vr] = self._real_set[vr] = (comp.u, comp.input_index[port.name])
+            else:
+                self._real_get[vr] = (comp.y, comp.output_index[port.name])
+
+    # pythonfmu's generic get_real / set_real look every variable up and call its getter or
+    # setter lambda (~0.3 us each, every step for every port); ports are list slots, so read
+    # and write them directly. The same values; anything else (parameters, the period, a
+    # value reference that is no Real port) takes the generic path and its errors.
+    def get_real(self, vrs):
+        loc = self._real_get
+        try:
+            slots = [loc[vr] for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+        return [float(lst[i]) for lst, i in slots]
+
+    def set_real(self, vrs, values):
+        loc = self._real_set
+        try:
+            slots = [loc[vr] for vr in vrs]
+        except KeyError:
+            return super().set_real(vrs, values)
+        for (lst, i), v in zip(slots, values):
+            lst[i] = v
 
     def _set_period(self, seconds: float) -> None:
         ns = round(float(seconds) * 1e9)

@@ -91,3 +91,31 @@ def test_period_override_reaches_the_exported_fmu(exported):
     assert fmu.y == native.y
     fmu.terminate()
     native.terminate()
+
+
+def test_get_and_set_real_mix_ports_parameters_and_refuse_outputs(exported, tmp_path):
+    """fmi2GetReal/SetReal on an exported FMU through fmpy's own API: ports, parameters and the
+    period in one call read their values; writing an output is refused with an error status."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi1 import FMICallException
+
+    path = str(exported("msd_plant"))
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path, str(tmp_path / "x")),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="m")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr["mass"], vr["F"]], [2.0, 10.0])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    for k in range(100):
+        fmu.doStep(k * 0.00125, 0.00125)
+    x, F, mass, period = fmu.getReal([vr["x"], vr["F"], vr["mass"], vr["communication_period"]])
+    assert_allclose([F, mass, period], [10.0, 2.0, 0.00125], rtol=0, atol=0)
+    assert 0.0 < x < 0.1  # pushed by F = 10 N from rest, below the static F / k
+    with pytest.raises(FMICallException):
+        fmu.setReal([vr["x"]], [1.0])
+    fmu.terminate()
+    fmu.freeInstance()
