@@ -78,12 +78,6 @@ class ConstraintTorque(Component):
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()
 
-    def _get_state(self):
-        return None
-
-    def _set_state(self, state) -> None:
-        return None
-
 
 class SwingForceGate(Component):
     """The interaction force seen by the interaction layer in the swing phase only.
@@ -139,9 +133,3 @@ class SwingForceGate(Component):
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()
-
-    def _get_state(self):
-        return None
-
-    def _set_state(self, state) -> None:
-        return None

@@ -67,12 +67,6 @@ class DesiredTrajectory(Component):
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._write()
 
-    def _get_state(self):
-        return None
-
-    def _set_state(self, state) -> None:
-        return None
-
 
 class InteractionArming(Component):
     """Interaction torque faded in after the start: ``tau_out = s(t / arm_time) tau_in``.
@@ -122,6 +116,3 @@ class InteractionArming(Component):
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         # outputs at t + P from the inputs at t (held): the fade factor of the step start
         self._write(t_ns)
-
-    def _get_state(self):
-        return None

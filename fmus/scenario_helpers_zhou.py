@@ -88,9 +88,3 @@ class SineGaitReference(Component):
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._write((t_ns + dt_ns) * 1e-9)
-
-    def _get_state(self):
-        return None
-
-    def _set_state(self, state) -> None:
-        pass
