@@ -435,6 +435,11 @@ class HTDAParameters:
     stiffness_tangential : float
         K_mu_m, decrease of the tangential force per m/s of velocity
         deformation [N.s/m] (eq. 14).
+    permanent_time_constant : float
+        T_p [s]; 0 (default) keeps the global deformation permanent, as the
+        paper's VDA. A positive T_p lets it fade, ``offset`` times
+        ``exp(-dt / T_p)`` per update (not in the paper): with a force bias the
+        permanent part otherwise grows without bound.
 
     Notes
     -----
@@ -461,6 +466,7 @@ class HTDAParameters:
     weight_normal: tuple[float, float] = (50.0, 50.0)
     stiffness_normal: float = 20000.0
     stiffness_tangential: float = 20000.0
+    permanent_time_constant: float = 0.0
 
     def __post_init__(self) -> None:
         n = _check_waypoints(self.n_waypoints)
@@ -488,6 +494,9 @@ class HTDAParameters:
                 raise ControllerParameterError(f"{name} = {v!r} must be finite and >= 0")
         for name in ("weight_torque", "weight_tangential", "weight_normal"):
             object.__setattr__(self, name, _diag2(name, getattr(self, name)))
+        tc = self.permanent_time_constant
+        if not (math.isfinite(tc) and tc >= 0.0):
+            raise ControllerParameterError(f"permanent_time_constant = {tc!r} s must be finite and >= 0 (0: no decay)")
 
     @property
     def shift(self) -> int:
@@ -538,6 +547,9 @@ class HierarchicalTrajectoryDeformation:
         self._col = self.shape[:, None]
         self._s = params.shift
         self._inv_2d = 0.5 / d
+        tp = params.permanent_time_constant
+        self._decay = math.exp(-params.update_period / tp) if tp > 0.0 else None
+        self._inv_tp = 1.0 / tp if tp > 0.0 else 0.0
         # Accumulated shapes S_i X (ERRATA: S_i sums the first i samples), i = 0..N.
         h = self.shape
         dh = np.gradient(h, d, edge_order=2)  # D H
@@ -669,6 +681,11 @@ class HierarchicalTrajectoryDeformation:
             state.offset += (0.5 * d) * (vw[0] + vw[1])
         else:
             state.offset += d * (0.5 * (vw[0] + vw[s]) + vw[1:s].sum(axis=0))
-        pos = state.offset + pw[s]
         vel = vw[s] + (pw[s + 1] - pw[s - 1]) * self._inv_2d
+        if self._decay is not None:
+            # not in the paper: the global deformation fades with time constant T_p,
+            # offset(t + s delta) = offset e^{-s delta / T_p}; its rate -offset / T_p joins des_v
+            state.offset *= self._decay
+            vel = vel - state.offset * self._inv_tp
+        pos = state.offset + pw[s]
         return pos, vel

@@ -505,6 +505,10 @@ class HTDATask(_DeviationComponent):
         K_mu of eq. 14.
     stiffness_tangential : parameter [N.s/m]
         K_mu_m of eq. 14.
+    permanent_time_constant : parameter [s]
+        0 (default): the global VDA deformation is permanent, as in the paper;
+        T_p > 0 lets it fade as exp(-t / T_p) (not in the paper: with a biased
+        force the permanent part otherwise grows without bound).
     thigh_length, shank_length : parameter [m]
     thigh_mass, shank_mass : parameter [kg]
     thigh_com, shank_com : parameter [m]
@@ -530,6 +534,7 @@ class HTDATask(_DeviationComponent):
         par("weight_normal", "1", 50.0, "Q_fn diagonal", min=0.0),
         par("stiffness_normal", "N/m", 20000.0, "K_mu: normal force decrease per metre of deformation", min=0.0),
         par("stiffness_tangential", "N.s/m", 20000.0, "K_mu_m: tangential force decrease per m/s", min=0.0),
+        par("permanent_time_constant", "s", 0.0, "fading of the global (VDA) deformation; 0 = permanent", min=0.0),
         par("thigh_length", "m", _default_model.thigh_length, "robot thigh length L1", min=1e-3),
         par("shank_length", "m", _default_model.shank_length, "robot shank length L2", min=1e-3),
         par("thigh_mass", "kg", _default_model.thigh_mass, "robot thigh mass", min=1e-6),
@@ -564,6 +569,7 @@ class HTDATask(_DeviationComponent):
                 weight_normal=p["weight_normal"],
                 stiffness_normal=p["stiffness_normal"],
                 stiffness_tangential=p["stiffness_tangential"],
+                permanent_time_constant=p["permanent_time_constant"],
             )
         )
         self._model = PlanarLegModel(

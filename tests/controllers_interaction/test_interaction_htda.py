@@ -1,5 +1,7 @@
 """HTDA (Yang 2024): VIF, VDA, PDA, online gain optimisation."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -182,9 +184,32 @@ def test_interaction_htda_pda_returns_vda_stays():
     assert np.abs(out_p[90, 1]) > 1e-4
 
 
+def test_interaction_htda_permanent_deformation_fades_with_its_time_constant():
+    # permanent_time_constant T_p > 0 (not in the paper): after the window the offset decays as
+    # exp(-t / T_p) and the reported velocity deviation is its rate -offset / T_p
+    tp = 0.5
+    core = HierarchicalTrajectoryDeformation(HTDAParameters(optimise_gains=False, mu=3.0, mu_m=2.0,
+                                                            permanent_time_constant=tp))
+    keep = HierarchicalTrajectoryDeformation(HTDAParameters(optimise_gains=False, mu=3.0, mu_m=2.0))
+    s_fade, s_keep = core.initial_state(), keep.initial_state()
+    out = []
+    for k in range(300):
+        ft = np.array([10.0, 0.0]) if 20 <= k < 100 else np.zeros(2)
+        p, v = core.update(s_fade, ft, np.zeros(2))
+        keep.update(s_keep, ft, np.zeros(2))
+        out.append((p.copy(), v.copy()))
+    k0 = 100 + N  # the window has emptied
+    p0 = out[k0][0][0]
+    for k in (k0 + 20, k0 + 80):
+        assert_allclose(out[k][0][0], p0 * math.exp(-(k - k0) * DELTA / tp), rtol=1e-9)
+        assert_allclose(out[k][1][0], -out[k][0][0] / tp, rtol=1e-9)
+    assert_allclose(s_keep.offset[0], 2.0 * 10.0 * keep.shape.sum() * 80 * DELTA, rtol=1e-9)  # T_p = 0: kept
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
+        ({"permanent_time_constant": -1.0}, "permanent_time_constant"),
         ({"mu_bounds": (5.0, 1.0)}, "lb = 5.0 > upper bound ub = 1.0"),
         ({"mu_m_bounds": (-1.0, 1.0)}, ">= 0"),
         ({"mu": -1.0}, "mu"),
