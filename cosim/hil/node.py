@@ -33,8 +33,8 @@ step ahead (off the reply path) and publish it when the clock gets there.
 :func:`run_virtual_mit_node` is the ``multiprocessing.Process`` target.
 The dynamics (torque, command timeout, plant stepping) are
 :class:`VirtualDriveNode`'s, shared with the CiA 402 node of
-:mod:`cosim.hil.cia402` (:func:`run_hub_with_mit_node` with
-``protocol="cia402"``).
+:mod:`cosim.hil.cia402` and the SCA node of :mod:`cosim.hil.sca`
+(:func:`run_hub_with_mit_node` with ``protocol="cia402"`` / ``"sca"``).
 """
 
 from __future__ import annotations
@@ -151,7 +151,8 @@ class VirtualDriveNode:
     """What every virtual drive node shares: the hosted plant, the drives' torque, the command timeout.
 
     The frames are the subclass's (:class:`VirtualMitNode`;
-    :class:`cosim.hil.cia402.VirtualCia402Node`): it calls :meth:`_command`
+    :class:`cosim.hil.cia402.VirtualCia402Node`;
+    :class:`cosim.hil.sca.VirtualScaNode`): it calls :meth:`_command`
     when a joint's command arrives, sets ``p_des``, ``v_des``, ``kp``,
     ``kd``, ``tau_ff`` and ``enabled``, and :meth:`_after_round` after a
     reply round.
@@ -263,7 +264,7 @@ class VirtualDriveNode:
         dt_total = now - self.t
         if dt_total <= 0.0:
             return
-        if self.hold_until_command and self.stats.commands == 0:
+        if self.hold_until_command and self._holding():
             self.t = now  # the plant's time starts with the first command
             return
         n_sub = max(1, int(math.ceil(dt_total / self.max_substep_s)))
@@ -272,6 +273,10 @@ class VirtualDriveNode:
             q, qd, tau_applied = self.plant.step(self._torque(), h)
             self.q[:], self.qd[:], self.tau_applied[:] = q, qd, tau_applied
         self.t = now
+
+    def _holding(self) -> bool:
+        """With ``hold_until_command``: the plant's time still stands (no motor command yet)."""
+        return self.stats.commands == 0
 
     def _command(self, j: int) -> None:
         """A command for joint ``j`` arrived now: it is no longer timed out and counts for :meth:`_after_round`."""
@@ -455,9 +460,11 @@ def run_hub_with_mit_node(
     """Process target: a hub on 127.0.0.1 with the virtual node inside it (no TCP hop for the node).
 
     ``protocol`` is the drives' protocol: ``"mit"`` (:class:`VirtualMitNode`,
-    ``protocol_options`` of :class:`MitProtocol`) or ``"cia402"``
+    ``protocol_options`` of :class:`MitProtocol`), ``"cia402"``
     (:class:`cosim.hil.cia402.VirtualCia402Node`, ``protocol_options`` of
-    :class:`cosim.hil.protocols.cia402_protocol.Cia402Protocol`).
+    :class:`cosim.hil.protocols.cia402_protocol.Cia402Protocol`) or ``"sca"``
+    (:class:`cosim.hil.sca.VirtualScaNode`, ``protocol_options`` of
+    :class:`cosim.hil.protocols.sca_protocol.ScaProtocol`).
 
     The controller reaches it with the stock socketcand client on the port put
     in ``port_out``. ``spin`` makes the hub poll without sleeping (lower and
@@ -479,8 +486,13 @@ def run_hub_with_mit_node(
         from .protocols.cia402_protocol import Cia402Protocol
 
         node_cls, proto = VirtualCia402Node, Cia402Protocol(**protocol_options)
+    elif protocol == "sca":
+        from .protocols.sca_protocol import ScaProtocol
+        from .sca import VirtualScaNode
+
+        node_cls, proto = VirtualScaNode, ScaProtocol(**protocol_options)
     else:
-        raise HILError(f"virtual node: protocol {protocol!r}: the virtual node speaks 'mit' and 'cia402'")
+        raise HILError(f"virtual node: protocol {protocol!r}: the virtual node speaks 'mit', 'cia402' and 'sca'")
     try_realtime_priority(realtime_priority)
 
     hub = SocketcandHub(port=0)

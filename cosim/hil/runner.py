@@ -52,7 +52,8 @@ refused (no actuator frame carries it), with a message naming it.
 
 With ``--bus virtual`` (default) a virtual actuator node in its own process
 hosts the plant side itself (built from the same scenario), speaking the
-scenario's protocol (``mit`` or ``cia402``: :class:`cosim.hil.cia402.VirtualCia402Node`), behind a
+scenario's protocol (``mit``, ``cia402``: :class:`cosim.hil.cia402.VirtualCia402Node`, or ``sca``:
+:class:`cosim.hil.sca.VirtualScaNode`), behind a
 socketcand-compatible hub on 127.0.0.1 (under ``SCHED_FIFO`` like the loop
 where permitted; both processes run without Python's cyclic garbage
 collector during the run); with a bus file (TOML:
@@ -87,7 +88,7 @@ from ..timebase import hz_to_period_ns
 
 __all__ = ["HILSpec", "run_hil", "ScenarioJointPlant"]
 
-VIRTUAL_NODE_PROTOCOLS = ("mit", "cia402")  # what the virtual node of --bus virtual speaks
+VIRTUAL_NODE_PROTOCOLS = ("mit", "cia402", "sca")  # what the virtual node of --bus virtual speaks
 
 HIL_KEYS = {
     "plant", "joints", "motor_ids", "model", "rate_hz", "feedback_timeout", "safe_state", "command_timeout",
@@ -499,7 +500,7 @@ def _run_hil(
         if bus == "virtual" and spec.protocol not in VIRTUAL_NODE_PROTOCOLS:
             raise HILError(
                 f"scenario {scn.label}: hil.protocol = {spec.protocol!r}: the virtual node speaks "
-                f"{' and '.join(VIRTUAL_NODE_PROTOCOLS)} only; run it against drives on a bus file (--bus BUS.toml)"
+                f"{', '.join(VIRTUAL_NODE_PROTOCOLS)} only; run it against drives on a bus file (--bus BUS.toml)"
             )
         key = "node_ids" if spec.protocol == "cia402" else "motor_ids"
         protocol_options = {key: spec.motor_ids, **dict(spec.protocol_options)}
@@ -664,9 +665,10 @@ def _run_hil(
             proc, stop_event, port, node_stats_q = node
             opts = (("host", "127.0.0.1"), ("port", port))
             if spec.protocol != "mit":
-                # CiA 402 sends RPDOs that get no reply of their own, then the SYNC: without TCP_NODELAY
-                # the client's Nagle holds the SYNC until the hub's delayed ACK (40 ms) and the node
-                # answers in bursts (MIT: a reply to every frame carries the ACK)
+                # CiA 402 sends RPDOs that get no reply of their own, then the SYNC (SCA: current set
+                # points, then the CVP reads): without TCP_NODELAY the client's Nagle holds the frame
+                # that asks for the reply until the hub's delayed ACK (40 ms) and the node answers in
+                # bursts (MIT: a reply to every frame carries the ACK)
                 opts += (("tcp_tune", True),)
             config = BusConfig("socketcand", "vcan0", 1_000_000, opts)
         else:
