@@ -1,11 +1,20 @@
-"""Shared fixtures: FMUs built once per test session, leak checks."""
+"""Shared fixtures: FMUs built once per test session, leak checks; hypothesis profiles."""
 
 from __future__ import annotations
 
+import os
 import threading
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# `make test` draws the same hypothesis examples every run, so a result is reproducible and a
+# submission is not failed by an example nobody drew before; HYPOTHESIS_PROFILE=explore draws new
+# ones each run (do that when changing a codec or a solver, and keep what it finds as a test).
+settings.register_profile("repeatable", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ROOT / "tests" / "fmu_sources"
