@@ -324,11 +324,9 @@ class HybridController(Component):
         self._qd = np.zeros(2)
         self._tau_a = np.zeros(2)
         # joint acceleration estimate for eq. 17's M(q) qdd: filtered backward difference
-        self._inertia = float(p["inertia_compensation"]) > 0.0
-        dt = self.period_ns * 1e-9
-        self._acc_dt = dt
-        self._acc_alpha = 1.0 - math.exp(-2.0 * math.pi * float(p["acceleration_cutoff"]) * dt)
-        self._qdd = np.zeros(2) if self._inertia else None
+        self._acc_dt = self.period_ns * 1e-9
+        self._acc_alpha = 1.0 - math.exp(-2.0 * math.pi * float(p["acceleration_cutoff"]) * self._acc_dt)
+        self._qdd = np.zeros(2) if p["inertia_compensation"] > 0.0 else None  # None: no estimate, no M(q) qdd
         self._qd_prev = None
         saved = (self._state.copy(), self._desired_index, self._last_des)
         self._compute()
@@ -359,7 +357,7 @@ class HybridController(Component):
         y[9] = gate
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        if self._inertia:
+        if self._qdd is not None:
             self._estimate_acceleration()
         self._compute()
 

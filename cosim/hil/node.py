@@ -222,6 +222,13 @@ class VirtualDriveNode:
         self.error_code = np.zeros(n, dtype=int)
 
     # -------------------------------------------------------------- dynamics
+    def _joint_of(self, msg: can.Message) -> int | None:
+        """Count a received frame; the joint it addresses, or None (error, remote, extended or foreign id)."""
+        self.stats.frames_received += 1
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            return None
+        return self.protocol.joint_of_motor.get(msg.arbitration_id)
+
     def _torque(self) -> np.ndarray:
         """Impedance law of the drives at the current state, clamped; zero where inactive."""
         tau, tmp = self._tau, self._tmp
@@ -334,10 +341,7 @@ class VirtualMitNode(VirtualDriveNode):
     # ----------------------------------------------------------------- frames
     def _apply(self, msg: can.Message) -> int | None:
         """Take one frame into the drive state (no plant step); the joint to reply for, or None."""
-        self.stats.frames_received += 1
-        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
-            return None
-        j = self.protocol.joint_of_motor.get(msg.arbitration_id)
+        j = self._joint_of(msg)
         if j is None:
             return None
         data = bytes(msg.data)

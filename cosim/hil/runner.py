@@ -80,10 +80,9 @@ from ..component import Component
 from ..errors import CosimError, HILError, ScenarioError
 from ..master import Master, System
 from ..ports import Port
-from ..registry import resolve_class
 from ..scenario.config import Scenario, load_scenario
 from ..scenario.recorder import CSVSink, package_versions, read_csv, write_manifest
-from ..scenario.runner import _judge_run, _set_parameter, build_system
+from ..scenario.runner import _judge_run, build_system
 from ..timebase import hz_to_period_ns
 
 __all__ = ["HILSpec", "run_hil", "ScenarioJointPlant"]

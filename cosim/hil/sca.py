@@ -141,10 +141,7 @@ class VirtualScaNode(VirtualDriveNode):
     # ----------------------------------------------------------------- frames
     def _apply(self, msg: can.Message) -> bytes | None:
         """Take one frame into the drive state; the reply payload, or None (no reply)."""
-        self.stats.frames_received += 1
-        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
-            return None
-        j = self.protocol.joint_of_motor.get(msg.arbitration_id)
+        j = self._joint_of(msg)
         if j is None:
             return None
         try:

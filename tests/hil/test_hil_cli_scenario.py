@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from cosim.cli import main
@@ -13,7 +12,7 @@ from cosim.errors import HILError
 from cosim.hil.runner import run_hil
 from cosim.hil.trace import read_trace
 from cosim.scenario import run_scenario
-from cosim.scenario.recorder import read_csv
+from hil_compare import joint_errors_deg, run_hil_against
 
 ROOT = Path(__file__).resolve().parents[2]
 SCN = ROOT / "scenarios" / "hil-llrr2-pd.toml"
@@ -22,33 +21,18 @@ SCN = ROOT / "scenarios" / "hil-llrr2-pd.toml"
 RELAXED = {"hil.feedback_timeout": 0.25, "scenario.stop_time": 2.0}
 
 
-def _hil_close(cos, folder: Path) -> bool:
-    a, b = read_csv(folder / "results.csv"), cos.data
-    t = b["time"][b["time"] <= a["time"][-1]]
-    return all(
-        np.degrees(np.sqrt(np.mean((np.interp(t, a["time"], a[k]) - b[k][: len(t)]) ** 2))) < 3.0 for k in ("robot.q_hip", "robot.q_knee")
-    )
-
-
 def test_hil_matches_cosimulation(tmp_path):
     cos = run_scenario(SCN, tmp_path / "cos", overrides={"scenario.stop_time": 2.0})
-    m = run_hil(SCN, tmp_path / "hil", overrides=RELAXED)
-    if m["status"] != "completed" or not _hil_close(cos, tmp_path / "hil"):
-        # a real-time run disturbed by other processes on a shared machine: one repetition
-        (tmp_path / "hil").rename(tmp_path / "hil-first")
-        m = run_hil(SCN, tmp_path / "hil", overrides=RELAXED)
+    m = run_hil_against(cos, SCN, tmp_path / "hil", RELAXED)
     assert m["status"] == "completed", m["error"]
     loop = m["loop"]
     assert loop["cycles"] == 1600 and loop["watchdog_trips"] == 0
     assert loop["replies_on_time"] > 0.5 * loop["frames_sent"]
-    a, b = read_csv(tmp_path / "hil" / "results.csv"), cos.data
-    t = b["time"][b["time"] <= a["time"][-1]]
-    for k in ("robot.q_hip", "robot.q_knee"):
-        diff = np.interp(t, a["time"], a[k]) - b[k][: len(t)]
+    for k, (rms, peak) in joint_errors_deg(cos, tmp_path / "hil").items():
         # one period of loop delay, MIT quantisation (16-bit position, 12-bit velocity)
         # and jittered feedback ages: stated tolerance 3 deg RMS, 10 deg peak
-        assert np.degrees(np.sqrt(np.mean(diff**2))) < 3.0, k
-        assert np.degrees(np.max(np.abs(diff))) < 10.0, k
+        assert rms < 3.0, k
+        assert peak < 10.0, k
     frames = read_trace(tmp_path / "hil" / "trace.asc")
     assert len(frames) > 2 * 1600
     assert {f.arbitration_id for f in frames} >= {1, 2}

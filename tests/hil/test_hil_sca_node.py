@@ -15,11 +15,10 @@ from cosim.errors import HILError
 from cosim.hil.node import DampedJointPlant, run_hub_with_mit_node
 from cosim.hil.protocols.sca import SCA_MODELS, decode_cvp_reply, encode_cvp_reply, encode_set_current
 from cosim.hil.protocols.sca_protocol import ScaProtocol, ScaSetupError
-from cosim.hil.runner import run_hil
 from cosim.hil.sca import VirtualScaNode
 from cosim.hil.trace import read_trace
 from cosim.scenario import run_scenario
-from cosim.scenario.recorder import read_csv
+from hil_compare import joint_errors_deg, run_hil_against
 
 ROOT = Path(__file__).resolve().parents[2]
 SCN = ROOT / "scenarios" / "hil-llrr2-pd.toml"
@@ -202,22 +201,12 @@ def test_virtual_sca_node_bad_inputs():
 def test_hil_sca_against_the_virtual_node_matches_cosimulation(tmp_path):
     cos = run_scenario(SCN, tmp_path / "cos", overrides={"scenario.stop_time": 2.0})
 
-    def errors(folder):
-        a, b = read_csv(folder / "results.csv"), cos.data
-        t = b["time"][b["time"] <= a["time"][-1]]
-        diff = {k: np.interp(t, a["time"], a[k]) - b[k][: len(t)] for k in ("robot.q_hip", "robot.q_knee")}
-        return {k: (np.degrees(np.sqrt(np.mean(d**2))), np.degrees(np.max(np.abs(d)))) for k, d in diff.items()}
-
-    m = run_hil(SCN, tmp_path / "hil", overrides=SCA)
-    if m["status"] != "completed" or any(rms >= 3.0 for rms, _ in errors(tmp_path / "hil").values()):
-        # a real-time run disturbed by other processes on a shared machine: one repetition
-        (tmp_path / "hil").rename(tmp_path / "hil-first")
-        m = run_hil(SCN, tmp_path / "hil", overrides=SCA)
+    m = run_hil_against(cos, SCN, tmp_path / "hil", SCA)
     assert m["status"] == "completed", m["error"]
     loop = m["loop"]
     assert loop["cycles"] == 1600 and loop["watchdog_trips"] == 0
     assert loop["replies_on_time"] > 0.5 * 2 * loop["cycles"]
-    for k, (rms, peak) in errors(tmp_path / "hil").items():
+    for k, (rms, peak) in joint_errors_deg(cos, tmp_path / "hil").items():
         # the MIT test's tolerances (one period of loop delay, jittered feedback ages); the SCA
         # quantisation at the output is fine (position 9.5e-7 rad, velocity 3.8e-4 rad/s, current 0.012 N.m)
         assert rms < 3.0, k
