@@ -7,14 +7,19 @@ Measures, each against its baseline in the same run:
   real-time factor on the native path and with every component as its
   exported FMU (targets: >= 20x and >= 10x on one core), with the cost of
   each component's step;
+* where a tick's time goes against the 20x / 10x budgets (62.5 / 125 us per
+  800 Hz tick): the floor that no work inside the components can go below
+  (Exudyn's own step, the master with every other step a no-op, the plant's
+  unavoidable Exudyn calls) and, for the FMU path, what the FMU calls add
+  (each component's FMU step minus its native step, same run);
 * sweep throughput (runs per minute, 4 s runs of the same scenario) with 1
   and 2 local workers and with a local Dask cluster of 1 and 2 workers
   (target: 2 workers >= 1.8 x 1), on started and warmed-up workers;
   measure it on an otherwise idle machine.
 
-Run: ``.venv/bin/python benchmarks/bench_obstacle.py [--quick] [--repeat N] [--native-only]``.
+Run: ``.venv/bin/python benchmarks/bench_obstacle.py [--quick] [--repeat N] [--native-only] [--no-sweeps]``.
 ``--repeat N`` keeps the best of N runs of each path (the machine is shared:
-single runs vary by 10-20 %); ``--native-only`` skips the FMU path and the sweeps.
+single runs vary by 10-20 %); ``--native-only`` skips the FMU path and the sweeps, ``--no-sweeps`` the sweeps.
 """
 
 from __future__ import annotations
@@ -55,6 +60,68 @@ def run_rtf(fmu: bool, stop: float) -> tuple[float, dict[str, float], int]:
     return stop / wall, cost, scn.stop_ns // 1_250_000
 
 
+def run_floor(stop: float, plant_io: bool = False) -> tuple[float, float, int]:
+    """The least a tick of this system can cost with these tools: [us per 800 Hz tick].
+
+    The scenario's system under the same master with the same recording, but
+    every component's step does nothing except the plant's, which advances
+    the same Exudyn system by Exudyn's ``SolveSteps`` alone (the pre-step
+    function that computes cuff and contact forces replaced by one that does
+    nothing, no outputs read). With ``plant_io`` the plant also makes the
+    Exudyn calls its step cannot do without, with no arithmetic between them:
+    per substep the pre-step function reads the state (coordinates and
+    velocities, for the cuff and contact forces) and writes the joint-force
+    vector; after the step it reads coordinates, velocities and
+    accelerations (its outputs). Returns (whole tick, Exudyn's share, ticks):
+    no Python work inside the components can make a tick cheaper than this.
+    """
+    from cosim.master import Master
+    from cosim.scenario import load_scenario
+    from cosim.scenario.runner import build_system
+
+    scn = load_scenario(SCENARIO, {"scenario.stop_time": stop}, variant="htda")
+    system, _ = build_system(scn, fmu=False)
+    exudyn_s = [0.0]
+    clock = time.perf_counter
+    for name, c in system.components.items():
+        if name != "plant":
+            c._do_step = lambda t, dt: None
+            continue
+
+        def solve(t, dt, c=c, ctx=[]):
+            if not ctx:  # the plant's Exudyn system exists once it is initialised
+                plant = c.plant
+                sd, tree, forces = plant.sd, plant.robot_tree, plant._motor_c + plant.tau_human
+
+                def pre_step(mbs, t):
+                    sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+                    mbs.SetObjectParameter(tree, "jointForceVector", forces)
+                    return True
+
+                plant.mbs.SetPreStepUserFunction(pre_step if plant_io else (lambda mbs, t: True))
+                ctx.extend((plant.solver.it, plant.solver, plant.mbs, plant.settings, c._start_ns, sd))
+            it, solver, mbs, ss, start, sd = ctx
+            t0 = clock()
+            it.endTime = (t + dt - start) * 1e-9
+            solver.SolveSteps(mbs, ss)
+            t1 = clock()
+            exudyn_s[0] += t1 - t0
+            if plant_io:
+                sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+                sd.GetODE2Coordinates_tt().tolist()
+
+        c._do_step = solve
+    m = Master(system, record=list(scn.record.signals), record_interval_ns=scn.record.interval_ns)
+    m.initialize(scn.stop_ns)
+    t0 = time.perf_counter()
+    m.run(scn.stop_ns)
+    wall = time.perf_counter() - t0
+    ticks = scn.stop_ns // 1_250_000
+    for c in system.components.values():
+        c.terminate()
+    return wall / ticks * 1e6, exudyn_s[0] / ticks * 1e6, ticks
+
+
 def sweep_throughput(executor: str, workers: int, runs: int) -> float:
     """Runs per minute on a started, warmed-up executor (worker start-up is not part of throughput)."""
     from cosim.sweep import run_sweep
@@ -79,6 +146,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="shorter runs")
     ap.add_argument("--repeat", type=int, default=1, help="best of N runs per path (real-time factor and costs)")
     ap.add_argument("--native-only", action="store_true", help="only the native path, no FMU path, no sweeps")
+    ap.add_argument("--no-sweeps", action="store_true", help="real-time factors and costs only")
     args = ap.parse_args()
     stop = 3.0 if args.quick else 6.0
     print(f"obstacle scenario, HTDA variant, {stop:g} s simulated\n")
@@ -96,7 +164,25 @@ def main() -> None:
     for name in sorted(nat, key=lambda n: -nat[n]):
         a, b = nat[name] / ticks * 1e6, fm.get(name, float("nan")) / ticks * 1e6
         print(f"  {name:44s} {a:7.1f} {b:7.1f} {b / a:8.2f}")
-    if args.native_only:
+    bare, exu = min(run_floor(stop)[:2] for _ in range(max(1, args.repeat)))
+    floor = min(run_floor(stop, plant_io=True)[0] for _ in range(max(1, args.repeat)))
+    tick = {fmu: 1250.0 / rows[fmu][0] for fmu in rows}  # [us] wall per 800 Hz tick
+    print("\nwhere a tick's time goes [us per 800 Hz tick]        native      FMU")
+    print(f"  budget at the target (1250 us / 20, / 10)          {62.5:7.1f} {125.0:8.1f}")
+    print(f"  measured tick                                      {tick[False]:7.1f} {tick.get(True, float('nan')):8.1f}")
+    print(f"  floor: Exudyn's SolveSteps alone (robot + human)   {exu:7.1f} {exu:8.1f}")
+    print(f"  floor: + master with every other step a no-op      {bare:7.1f} {bare:8.1f}")
+    print(f"  floor: + the plant's Exudyn calls (state, forces)  {floor:7.1f} {floor:8.1f}")
+    if True in rows:
+        # what the FMU interface adds per tick: each component's FMU step minus its native step
+        over = sum(fm[n] - nat[n] for n in nat) / ticks * 1e6
+        print(f"  FMU calls (fmpy -> pythonfmu -> Python), all steps {'':7s} {over:8.1f}")
+        print(f"  floor of the path                                  {floor:7.1f} {floor + over:8.1f}")
+    print(f"  => left for all components' own work at the target {62.5 - floor:7.1f} "
+          f"{125.0 - floor - (over if True in rows else 0.0):8.1f}")
+    print(f"     their work today (measured tick - floor)        {tick[False] - floor:7.1f} "
+          f"{tick.get(True, float('nan')) - floor - (over if True in rows else 0.0):8.1f}")
+    if args.native_only or args.no_sweeps:
         return
     runs = 6 if args.quick else 12
     print(f"\nsweep throughput, {runs} runs of {SWEEP_SCENARIO.name} (4 s simulated each) [runs/min]")
