@@ -34,8 +34,10 @@ prints the deadline misses of both:
     .venv/bin/python benchmarks/bench_hil.py --obstacle 3
 
 ``--protocols`` runs ``cosim hil scenarios/hil-llrr2-pd.toml`` over MIT
-(the baseline) and over CiA 402 (RPDO + SYNC per cycle, two TPDOs back per
-drive), ``--rounds`` alternating runs of ``duration / rounds`` each:
+(the baseline), over CiA 402 (RPDO + SYNC per cycle, two TPDOs back per
+drive) and over INNFOS SCA (one current command per drive, one
+current-velocity-position reply each), ``--rounds`` rotating runs of
+``duration / rounds`` each:
 
     .venv/bin/python benchmarks/bench_hil.py --protocols --duration 40 --rounds 4
 """
@@ -207,7 +209,7 @@ def obstacle(args) -> dict:
 
 
 def protocols(args) -> dict:
-    """scenarios/hil-llrr2-pd.toml through `cosim hil` over MIT and over CiA 402, alternately."""
+    """scenarios/hil-llrr2-pd.toml through `cosim hil` over MIT, CiA 402 and SCA, in rotating order."""
     import tempfile
 
     from cosim.hil.runner import run_hil
@@ -216,23 +218,28 @@ def protocols(args) -> dict:
     base = {"scenario.stop_time": args.duration / max(args.rounds, 1), "hil.feedback_timeout": 0.25}
     # CiA 402 torque mode: the PD's 60 N.m must fit the drive's max torque (per mille of rated)
     cia = {**base, "hil.protocol": "cia402", "hil.protocol_options": {"rated_torque": 20.0, "max_torque_per_mille": 3000}}
-    runs = {"mit": [], "cia402": []}
+    # SCA: the PD's 60 N.m fits the PR60-100-80's 108 N.m peak torque
+    sca = {**base, "hil.protocol": "sca", "hil.protocol_options": {"model": "PR60-100-80"}}
+    overrides = {"mit": base, "cia402": cia, "sca": sca}
+    names = list(overrides)
+    runs = {name: [] for name in names}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
-            for name in (("mit", "cia402") if r % 2 == 0 else ("cia402", "mit")):
-                m = run_hil(scn, Path(tmp) / f"{name}{r}", overrides=base if name == "mit" else cia)
+            for name in names[r % 3:] + names[:r % 3]:  # each protocol first, second and last in turn
+                m = run_hil(scn, Path(tmp) / f"{name}{r}", overrides=overrides[name])
                 loop = dict(m["loop"] or {})
                 loop["status"] = m["status"]
                 runs[name].append(loop)
     merged = {k: _merge(v) for k, v in runs.items()}
     print(f"cosim hil scenarios/hil-llrr2-pd.toml (2 joints, 800 Hz) against the virtual node, {args.rounds} "
-          f"alternating runs of {base['scenario.stop_time']:g} s per protocol")
-    print(f"{'metric':34s} {'MIT (baseline)':>15s} {'CiA 402':>10s} {'CiA/MIT':>8s}")
+          f"rotating runs of {base['scenario.stop_time']:g} s per protocol")
+    print(f"{'metric':34s} {'MIT (baseline)':>15s} {'CiA 402':>10s} {'CiA/MIT':>8s} {'SCA':>10s} {'SCA/MIT':>8s}")
     for name, k in [("deadline misses [% of cycles]", "deadline_miss_pct"), ("replies missing the window", "replies_missing"),
                     ("round trip median [us]", "round_trip_median_us"), ("round trip p99 [us]", "round_trip_p99_us"),
                     ("controller compute median [us]", "compute_median_us")]:
-        b, a = merged["mit"][k], merged["cia402"][k]
-        print(f"{name:34s} {b:>15.3f} {a:>10.3f} {(a / b if b else float('nan')):>8.2f}")
+        b, a, c = merged["mit"][k], merged["cia402"][k], merged["sca"][k]
+        ratio = (lambda v: v / b if b else float("nan"))
+        print(f"{name:34s} {b:>15.3f} {a:>10.3f} {ratio(a):>8.2f} {c:>10.3f} {ratio(c):>8.2f}")
     print("status:", {k: [r["status"] for r in v] for k, v in runs.items()})
     return merged
 
@@ -250,7 +257,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--rounds", type=int, default=4, help="segments per configuration with --compare")
     ap.add_argument("--obstacle", type=int, default=0, metavar="N", help="obstacle HIL runs per mode (inline vs offloaded)")
     ap.add_argument("--protocols", action="store_true",
-                    help="cosim hil of hil-llrr2-pd over MIT vs CiA 402 (--duration split into --rounds runs each)")
+                    help="cosim hil of hil-llrr2-pd over MIT vs CiA 402 vs SCA (--duration split into --rounds runs each)")
     ap.add_argument("--json", type=Path, help="also write the summary here")
     args = ap.parse_args(argv)
     logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
