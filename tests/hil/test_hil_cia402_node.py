@@ -115,6 +115,33 @@ def test_virtual_cia402_node_state_machine_torque_and_timeout():
         bus.shutdown()
 
 
+def test_virtual_cia402_node_discards_a_short_rpdo_and_keeps_running():
+    """An RPDO shorter than its mapping (CiA 301: "PDO not processed due to length error") changes
+    nothing: the drive keeps the previous target torque; a longer one is taken by its mapped bytes."""
+    clock = _Clock()
+    master, bus, node, proto = _configured_node("cia402-node-short-rpdo", clock)
+    try:
+        z = np.zeros(2)
+        r = _round(master, node, proto.command_frames(z, z, z, z, np.array([2.0, -1.0])))
+        assert [r[1][1], r[2][1]] == [200, -100]
+        clock.t = 0.001
+        frames = proto.command_frames(z, z, z, z, np.array([3.0, -1.5]))
+        short = [(i, d[:1]) if i == 0x201 else (i, d) for i, d in frames]
+        r = _round(master, node, short)
+        assert node.stats.malformed == 1
+        assert [r[1][1], r[2][1]] == [200, -150]  # drive 1 as before, drive 2 takes its command
+        assert [d.state for d in node.drives] == ["OPERATION ENABLED"] * 2
+        clock.t = 0.002
+        frames = proto.command_frames(z, z, z, z, np.array([4.0, -1.5]))
+        longer = [(i, d + b"\x00\x00") if i == 0x201 else (i, d) for i, d in frames]
+        r = _round(master, node, longer)
+        assert node.stats.malformed == 1
+        assert [r[1][1], r[2][1]] == [400, -150]
+    finally:
+        master.shutdown()
+        bus.shutdown()
+
+
 def test_virtual_cia402_node_bad_configuration():
     clock = _Clock()
     with pytest.raises(SdoAbortError, match=r"CiA 402 drive 1: motor rated torque 0x6076 is 10000 mN.m, but protocol_options rated_torque is 20 N.m"):
