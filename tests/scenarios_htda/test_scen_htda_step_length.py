@@ -46,13 +46,15 @@ def test_scen_htda_step_runs_are_finite_and_the_intention_changes(runs):
 
 def test_scen_htda_step_metric_ordering(runs):
     e = {v: runs[v][1] for v in runs}
-    assert e["htda"]["EPUD"] < e["tda"]["EPUD"] < e["am"]["EPUD"]
-    assert e["htda"]["DSJ"] < e["tda"]["DSJ"] < e["am"]["DSJ"]
+    for k in ("EPUD", "DSJ", "CFP"):
+        assert e["htda"][k] < e["tda"][k] < e["am"][k], (k, e["htda"][k], e["tda"][k], e["am"][k])
 
 
-def test_scen_htda_step_change_is_only_partly_reached(runs):
-    # Known gap (see the report): with the robot's force field the achieved step change is
-    # a few cm of the intended 10 cm with every layer; HTDA changes it most.
+def test_scen_htda_step_change_is_reached(runs):
+    # With the stance / swing split (fields and interaction in swing only) the person walks
+    # the longer step with every layer; with HTDA within the scenario's 3 cm (+11.9 cm here).
     ch = {v: runs[v][1]["step_change"] for v in runs}
-    assert 0.0 < ch["htda"] < 0.05, ch
-    assert ch["htda"] > ch["tda"], ch
+    assert_allclose(ch["htda"], runs["htda"][1]["intended_step_change"], atol=0.03)
+    assert_allclose([ch["am"], ch["tda"]], 0.10, atol=0.03)
+    # the robot's normal stride is the person's (it overshot by 9-11 cm with fields in stance)
+    assert_allclose(runs["htda"][1]["stride_error_normal"], 0.0, atol=0.02)
