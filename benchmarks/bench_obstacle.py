@@ -69,10 +69,11 @@ def run_floor(stop: float, plant_io: bool = False) -> tuple[float, float, int]:
     function that computes cuff and contact forces replaced by one that does
     nothing, no outputs read). With ``plant_io`` the plant also makes the
     Exudyn calls its step cannot do without, with no arithmetic between them:
-    per substep the pre-step function reads the state (coordinates and
-    velocities, for the cuff and contact forces) and writes the joint-force
-    vector; after the step it reads coordinates, velocities and
-    accelerations (its outputs). Returns (whole tick, Exudyn's share, ticks):
+    per substep the pre-step function writes the joint-force vector and,
+    from the second substep on, reads the state (coordinates and velocities,
+    for the cuff and contact forces; the first substep uses the state read
+    after the last step, as the plant does); after the step it reads
+    coordinates, velocities and accelerations (its outputs). Returns (whole tick, Exudyn's share, ticks):
     no Python work inside the components can make a tick cheaper than this.
     """
     from cosim.master import Master
@@ -93,14 +94,19 @@ def run_floor(stop: float, plant_io: bool = False) -> tuple[float, float, int]:
                 plant = c.plant
                 sd, tree, forces = plant.sd, plant.robot_tree, plant._motor_c + plant.tau_human
 
+                first = [True]
+
                 def pre_step(mbs, t):
-                    sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+                    # as the plant: the first substep reuses the state read at the end of the last step
+                    if not first[0]:
+                        sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+                    first[0] = False
                     mbs.SetObjectParameter(tree, "jointForceVector", forces)
                     return True
 
                 plant.mbs.SetPreStepUserFunction(pre_step if plant_io else (lambda mbs, t: True))
-                ctx.extend((plant.solver.it, plant.solver, plant.mbs, plant.settings, c._start_ns, sd))
-            it, solver, mbs, ss, start, sd = ctx
+                ctx.extend((plant.solver.it, plant.solver, plant.mbs, plant.settings, c._start_ns, sd, first))
+            it, solver, mbs, ss, start, sd, _ = ctx
             t0 = clock()
             it.endTime = (t + dt - start) * 1e-9
             solver.SolveSteps(mbs, ss)
@@ -109,6 +115,7 @@ def run_floor(stop: float, plant_io: bool = False) -> tuple[float, float, int]:
             if plant_io:
                 sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
                 sd.GetODE2Coordinates_tt().tolist()
+                ctx[-1][0] = True
 
         c._do_step = solve
     m = Master(system, record=list(scn.record.signals), record_interval_ns=scn.record.interval_ns)
