@@ -35,13 +35,28 @@ SCENARIO = ROOT / "scenarios" / "yang2024-obstacle.toml"
 SWEEP_SCENARIO = SCENARIO
 
 
-def run_rtf(fmu: bool, stop: float) -> tuple[float, dict[str, float], int]:
-    from cosim.master import Master
+def _system(fmu: bool, stop: float):
+    """The scenario (HTDA variant, ``stop`` s) and its built system."""
     from cosim.scenario import load_scenario
     from cosim.scenario.runner import build_system
 
     scn = load_scenario(SCENARIO, {"scenario.stop_time": stop}, variant="htda")
-    system, _ = build_system(scn, fmu=fmu)
+    return scn, build_system(scn, fmu=fmu)[0]
+
+
+def _run_timed(scn, system) -> float:
+    """Wall time [s] of the master's run of ``system``, recording as the scenario says."""
+    from cosim.master import Master
+
+    m = Master(system, record=list(scn.record.signals), record_interval_ns=scn.record.interval_ns)
+    m.initialize(scn.stop_ns)
+    t0 = time.perf_counter()
+    m.run(scn.stop_ns)
+    return time.perf_counter() - t0
+
+
+def run_rtf(fmu: bool, stop: float) -> tuple[float, dict[str, float], int]:
+    scn, system = _system(fmu, stop)
     cost: dict[str, float] = {}
     for name, c in system.components.items():
         f = c._do_step
@@ -52,12 +67,7 @@ def run_rtf(fmu: bool, stop: float) -> tuple[float, dict[str, float], int]:
             cost[name] = cost.get(name, 0.0) + time.perf_counter() - t0
 
         c._do_step = timed
-    m = Master(system, record=list(scn.record.signals), record_interval_ns=scn.record.interval_ns)
-    m.initialize(scn.stop_ns)
-    t0 = time.perf_counter()
-    m.run(scn.stop_ns)
-    wall = time.perf_counter() - t0
-    return stop / wall, cost, scn.stop_ns // 1_250_000
+    return stop / _run_timed(scn, system), cost, scn.stop_ns // 1_250_000
 
 
 def run_floor(stop: float, plant_io: bool = False) -> tuple[float, float, int]:
@@ -76,12 +86,7 @@ def run_floor(stop: float, plant_io: bool = False) -> tuple[float, float, int]:
     coordinates, velocities and accelerations (its outputs). Returns (whole tick, Exudyn's share, ticks):
     no Python work inside the components can make a tick cheaper than this.
     """
-    from cosim.master import Master
-    from cosim.scenario import load_scenario
-    from cosim.scenario.runner import build_system
-
-    scn = load_scenario(SCENARIO, {"scenario.stop_time": stop}, variant="htda")
-    system, _ = build_system(scn, fmu=False)
+    scn, system = _system(False, stop)
     exudyn_s = [0.0]
     clock = time.perf_counter
     for name, c in system.components.items():
@@ -118,11 +123,7 @@ def run_floor(stop: float, plant_io: bool = False) -> tuple[float, float, int]:
                 ctx[-1][0] = True
 
         c._do_step = solve
-    m = Master(system, record=list(scn.record.signals), record_interval_ns=scn.record.interval_ns)
-    m.initialize(scn.stop_ns)
-    t0 = time.perf_counter()
-    m.run(scn.stop_ns)
-    wall = time.perf_counter() - t0
+    wall = _run_timed(scn, system)
     ticks = scn.stop_ns // 1_250_000
     for c in system.components.values():
         c.terminate()
