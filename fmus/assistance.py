@@ -54,6 +54,8 @@ __all__ = [
     "DMPTorqueEstimator",
     "Regulator",
     "ASSISTANCE_PERIOD_NS",
+    "SWING_PORTS",
+    "swing_edges",
 ]
 
 ASSISTANCE_PERIOD_NS = 1_250_000  # 800 Hz
@@ -116,6 +118,24 @@ def reference_ankle_path(model: RobotModel, gait_period: float, n_samples: int) 
 
 
 # ======================================================================= hybrid
+#: The swing window of :func:`controllers.hybrid.swing_gate` as parameters (the hybrid's
+#: swing_only fields, fmus.scenario_helpers_htda.SwingForceGate).
+SWING_PORTS = (
+    par("swing_start", "1", 0.6, "gait phase where the swing window starts (toe-off: 0.6)", min=0.0, max=1.0),
+    par("swing_end", "1", 1.0, "gait phase where it ends (heel strike: 1.0)", min=0.0, max=1.0),
+    par("swing_blend", "1", 0.05, "width of the stance/swing switch (fraction of the cycle)", min=0.0, max=0.5),
+)
+
+
+def swing_edges(component: Component) -> tuple[float, float, float]:
+    """(start, end, blend) of ``component``'s SWING_PORTS parameters, for swing_gate; an empty window is an error."""
+    p = component.p
+    edges = (float(p["swing_start"]), float(p["swing_end"]), float(p["swing_blend"]))
+    if edges[0] == edges[1]:
+        raise ParameterError(f"{component.name}: swing_start = swing_end = {edges[0]!r}: the swing phase is empty")
+    return edges
+
+
 class HybridController(Component):
     """Hybrid force-field / velocity-field controller (Yang 2024, eqs 15-19) at 800 Hz.
 
@@ -269,9 +289,7 @@ class HybridController(Component):
         par("acceleration_cutoff", "Hz", 20.0, "low-pass cut-off of the joint acceleration estimate", min=0.1),
         par("swing_only", "1", False, "fields in the swing phase only (robot follows in stance)",
             type=PortType.BOOLEAN),
-        par("swing_start", "1", 0.6, "gait phase of toe-off", min=0.0, max=1.0),
-        par("swing_end", "1", 1.0, "gait phase of heel strike", min=0.0, max=1.0),
-        par("swing_blend", "1", 0.05, "width of the stance/swing switch (fraction of the cycle)", min=0.0, max=0.5),
+        *SWING_PORTS,
         par("gait_period", "s", 1.2, "duration of the reference gait cycle", min=1e-3),
         par("path_samples", "1", 200, "samples of the reference path", min=3, type=PortType.INTEGER),
         par("search_window", "1", 10, "half-width of the local nearest-point search", min=1, type=PortType.INTEGER),
@@ -313,10 +331,7 @@ class HybridController(Component):
         self._window = int(p["search_window"])
         self._fallback = float(p["fallback_distance"])
         self._trajectory_window = bool(p["trajectory_window"])
-        self._swing = (float(p["swing_start"]), float(p["swing_end"]), float(p["swing_blend"])) \
-            if p["swing_only"] else None
-        if self._swing is not None and self._swing[0] == self._swing[1]:
-            raise ParameterError(f"{self.name}: swing_start = swing_end = {self._swing[0]!r}: the swing phase is empty")
+        self._swing = swing_edges(self) if p["swing_only"] else None
         self._state = self._core.initial_state()
         self._desired_index = -1
         self._last_des = (math.nan, math.nan, None)

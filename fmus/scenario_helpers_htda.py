@@ -14,6 +14,7 @@ from controllers.hybrid import swing_gate
 from cosim.component import Component
 from cosim.errors import ParameterError
 from cosim.ports import inp, out, par
+from fmus.assistance import SWING_PORTS, swing_edges
 
 __all__ = ["ConstraintTorque", "SwingForceGate"]
 
@@ -101,7 +102,7 @@ class SwingForceGate(Component):
     gate : output [1]
         g(s).
     swing_start, swing_end, swing_blend : parameter [1]
-        Toe-off and heel-strike phases and the switch width (fractions of the cycle).
+        The window: start and end phase and the switch width (fractions of the cycle).
     """
 
     PORTS = (
@@ -111,19 +112,14 @@ class SwingForceGate(Component):
         out("F_gated_x", "N", 0.0, "interaction force x in swing, 0 in stance"),
         out("F_gated_y", "N", 0.0, "interaction force y in swing, 0 in stance"),
         out("gate", "1", 1.0, "swing gate"),
-        par("swing_start", "1", 0.6, "gait phase of toe-off", min=0.0, max=1.0),
-        par("swing_end", "1", 1.0, "gait phase of heel strike", min=0.0, max=1.0),
-        par("swing_blend", "1", 0.05, "width of the stance/swing switch", min=0.0, max=0.5),
+        *SWING_PORTS,
     )
     PERIOD_NS = 1_250_000
     FEEDTHROUGH = {name: ("F_x", "F_y", "phase") for name in ("F_gated_x", "F_gated_y", "gate")}
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
-        p = self.p
-        self._edges = (float(p["swing_start"]), float(p["swing_end"]), float(p["swing_blend"]))
-        if self._edges[0] == self._edges[1]:
-            raise ParameterError(f"{self.name}: swing_start = swing_end = {self._edges[0]!r}: the swing phase is empty")
+        self._edges = swing_edges(self)
         self._compute()
 
     def _compute(self) -> None:

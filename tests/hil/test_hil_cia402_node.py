@@ -16,8 +16,7 @@ from cosim.hil.cia402 import VirtualCia402Node
 from cosim.hil.node import DampedJointPlant
 from cosim.hil.protocols.cia402_protocol import Cia402Protocol, SdoAbortError
 from cosim.hil.trace import read_trace
-from cosim.scenario import run_scenario
-from hil_compare import joint_errors_deg, run_hil_against
+from hil_compare import hil_matching_cosimulation
 
 ROOT = Path(__file__).resolve().parents[2]
 SCN = ROOT / "scenarios" / "hil-llrr2-pd.toml"
@@ -155,18 +154,11 @@ def test_virtual_cia402_node_bad_configuration():
 
 
 def test_hil_cia402_against_the_virtual_node_matches_cosimulation(tmp_path):
-    cos = run_scenario(SCN, tmp_path / "cos", overrides={"scenario.stop_time": 2.0})
-
-    m = run_hil_against(cos, SCN, tmp_path / "hil", CIA402)
-    assert m["status"] == "completed", m["error"]
+    # the MIT test's tolerances (one period of loop delay, jittered feedback ages); the CiA 402
+    # quantisation is finer (1e-4 rad, 0.02 N.m): measured here 0.12 deg RMS, 0.24 deg peak
+    m = hil_matching_cosimulation(SCN, tmp_path, CIA402)
     loop = m["loop"]
-    assert loop["cycles"] == 1600 and loop["watchdog_trips"] == 0
     assert loop["replies_on_time"] > 0.5 * 2 * loop["cycles"]
-    for k, (rms, peak) in joint_errors_deg(cos, tmp_path / "hil").items():
-        # the MIT test's tolerances (one period of loop delay, jittered feedback ages); the CiA 402
-        # quantisation is finer (1e-4 rad, 0.02 N.m): measured here 0.12 deg RMS, 0.24 deg peak
-        assert rms < 3.0, k
-        assert peak < 10.0, k
     # the drives: one SYNC per cycle (and the startup's), no EMCY, quick stop at the end
     drives = m["node"]["drives"]
     assert [d["state"] for d in drives] == ["QUICK STOP ACTIVE"] * 2

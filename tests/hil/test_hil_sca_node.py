@@ -17,8 +17,7 @@ from cosim.hil.protocols.sca import SCA_MODELS, decode_cvp_reply, encode_cvp_rep
 from cosim.hil.protocols.sca_protocol import ScaProtocol, ScaSetupError
 from cosim.hil.sca import VirtualScaNode
 from cosim.hil.trace import read_trace
-from cosim.scenario import run_scenario
-from hil_compare import joint_errors_deg, run_hil_against
+from hil_compare import hil_matching_cosimulation
 
 ROOT = Path(__file__).resolve().parents[2]
 SCN = ROOT / "scenarios" / "hil-llrr2-pd.toml"
@@ -199,18 +198,11 @@ def test_virtual_sca_node_bad_inputs():
 
 
 def test_hil_sca_against_the_virtual_node_matches_cosimulation(tmp_path):
-    cos = run_scenario(SCN, tmp_path / "cos", overrides={"scenario.stop_time": 2.0})
-
-    m = run_hil_against(cos, SCN, tmp_path / "hil", SCA)
-    assert m["status"] == "completed", m["error"]
+    # the MIT test's tolerances (one period of loop delay, jittered feedback ages); the SCA
+    # quantisation at the output is fine (position 9.5e-7 rad, velocity 3.8e-4 rad/s, current 0.012 N.m)
+    m = hil_matching_cosimulation(SCN, tmp_path, SCA)
     loop = m["loop"]
-    assert loop["cycles"] == 1600 and loop["watchdog_trips"] == 0
     assert loop["replies_on_time"] > 0.5 * 2 * loop["cycles"]
-    for k, (rms, peak) in joint_errors_deg(cos, tmp_path / "hil").items():
-        # the MIT test's tolerances (one period of loop delay, jittered feedback ages); the SCA
-        # quantisation at the output is fine (position 9.5e-7 rad, velocity 3.8e-4 rad/s, current 0.012 N.m)
-        assert rms < 3.0, k
-        assert peak < 10.0, k
     # the drives: enabled in current mode by the loop's set-up, a CVP read per cycle, disabled at the end
     node = m["node"]
     assert [(d["power"], d["mode"], d["current"]) for d in node["drives"]] == [(False, 1, 0.0)] * 2
