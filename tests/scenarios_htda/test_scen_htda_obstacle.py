@@ -17,7 +17,7 @@ from numpy.testing import assert_allclose
 from cosim.scenario.config import load_scenario
 from cosim.scenario.criteria import compute_metrics
 from cosim.scenario.runner import run_scenario
-from fmus.scenario_helpers_htda import ConstraintTorque
+from fmus.probes import ConstraintTorque
 
 ROOT = Path(__file__).resolve().parents[2] / "scenarios"
 OBSTACLE = ROOT / "yang2024-obstacle.toml"
@@ -116,7 +116,7 @@ def test_scen_htda_constraint_torque_is_jacobian_transpose():
 
 @pytest.mark.parametrize("phase, gate", [(0.3, 0.0), (0.8, 1.0), (0.6, 0.5), (0.0, 0.5)])
 def test_swing_force_gate_passes_the_force_in_swing_only(phase, gate):
-    from fmus.scenario_helpers_htda import SwingForceGate
+    from fmus.interaction import SwingForceGate
 
     c = SwingForceGate(name="gate")
     c.initialize(0)

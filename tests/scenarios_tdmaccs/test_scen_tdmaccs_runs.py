@@ -9,7 +9,8 @@ from numpy.testing import assert_allclose
 from cosim.errors import CosimError
 from cosim.scenario.config import load_scenario
 from cosim.scenario.runner import run_scenario
-from fmus.scenario_helpers_tdmaccs import DesiredTrajectory, InteractionArming
+from fmus.assistance import InteractionArming
+from fmus.interaction import DesiredTrajectory
 
 TDMACCS = Path(__file__).resolve().parents[2] / "scenarios" / "zhou2024-tdmaccs.toml"
 STEP = 1_250_000  # 800 Hz [ns]

@@ -13,7 +13,7 @@ from cosim.errors import ParameterError
 from cosim.scenario.config import load_scenario
 from cosim.scenario.runner import run_scenario
 from fmus.interaction import AdmittanceJoint, TDAJoint
-from fmus.scenario_helpers_zhou import SineGaitReference
+from fmus.references import SineGaitReference
 from human_models.gait import reference_gait
 
 SIM2 = Path(__file__).resolve().parents[2] / "scenarios" / "zhou2021-sim2.toml"

@@ -1,22 +1,19 @@
-"""Small helper components for the HTDA-paper scenarios (scenarios/yang2024-*.toml).
+"""Probes: components that compute a signal for a metric or a criterion, acting on nothing.
 
-Only what the expression language of the scenario files cannot compute
-itself: the joint torque of the force-field force, ``J(q)^T F_n``, needs
-the ankle Jacobian (sin/cos of the joint angles), which the criteria
-expressions do not have.
+:class:`ConstraintTorque` is the joint torque of the force-field force, ``J(q)^T F_n``
+(the CFP metric, Yang 2024 eq. 23 with J^T, ERRATA): it needs the ankle Jacobian
+(sin/cos of the joint angles), which the scenario files' criteria expressions do not have.
 """
 
 from __future__ import annotations
 
 import math
 
-from controllers.hybrid import swing_gate
 from cosim.component import Component
 from cosim.errors import ParameterError
 from cosim.ports import inp, out, par
-from fmus.assistance import SWING_PORTS, swing_edges
 
-__all__ = ["ConstraintTorque", "SwingForceGate"]
+__all__ = ["ConstraintTorque"]
 
 
 class ConstraintTorque(Component):
@@ -80,52 +77,3 @@ class ConstraintTorque(Component):
         self._compute()
 
 
-class SwingForceGate(Component):
-    """The interaction force seen by the interaction layer in the swing phase only.
-
-    Yang 2024, Sec. III-C and Fig. 8: "during the swing phase, the interaction
-    algorithm takes effect and updates the reference trajectory based on the
-    virtual interactive forces"; "this study does not consider physical
-    human-robot interaction during the stance phase". ``F_out = g(s) F_in``
-    with ``g`` the smooth swing gate of :func:`controllers.hybrid.swing_gate`
-    (1 in swing, 0 in stance) at the gait phase ``s = phase / (2 pi)`` of the
-    reference generator (the DMP's phase).
-
-    Ports
-    -----
-    F_x, F_y : input [N]
-        Virtual interaction force at the ankle.
-    phase : input [rad]
-        Gait phase of the reference (the DMP's phase state).
-    F_gated_x, F_gated_y : output [N]
-        The force times the gate.
-    gate : output [1]
-        g(s).
-    swing_start, swing_end, swing_blend : parameter [1]
-        The window: start and end phase and the switch width (fractions of the cycle).
-    """
-
-    PORTS = (
-        inp("F_x", "N", 0.0, "virtual interaction force x"),
-        inp("F_y", "N", 0.0, "virtual interaction force y"),
-        inp("phase", "rad", 0.0, "gait phase of the reference"),
-        out("F_gated_x", "N", 0.0, "interaction force x in swing, 0 in stance"),
-        out("F_gated_y", "N", 0.0, "interaction force y in swing, 0 in stance"),
-        out("gate", "1", 1.0, "swing gate"),
-        *SWING_PORTS,
-    )
-    PERIOD_NS = 1_250_000
-    FEEDTHROUGH = {name: ("F_x", "F_y", "phase") for name in ("F_gated_x", "F_gated_y", "gate")}
-    CAN_SAVE_STATE = True
-
-    def _initialize(self, start_ns: int) -> None:
-        self._edges = swing_edges(self)
-        self._compute()
-
-    def _compute(self) -> None:
-        u, y = self.u, self.y
-        g = swing_gate(u[2] / (2.0 * math.pi), *self._edges)
-        y[0], y[1], y[2] = g * u[0], g * u[1], g
-
-    def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self._compute()

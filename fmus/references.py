@@ -1,4 +1,4 @@
-"""Helper components for the Zhou 2021 validation scenarios (scenarios/zhou2021-*.toml).
+"""Reference trajectories: the Zhou 2021 sinusoidal gait reference.
 
 :class:`SineGaitReference` is the reference trajectory of Zhou 2021 Sec. IV-A-2:
 "a subject's gait trajectory ... a sinusoidal function fitting is necessary

@@ -1,0 +1,107 @@
+"""The virtual interaction force f_v from the cuff forces (Yang 2024, eq. 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.errors import ControllerParameterError
+from controllers.htda import (
+    PlanarLegModel,
+    assist_torque,
+    virtual_interaction_force,
+)
+from cosim.component import Component
+from cosim.errors import ParameterError
+from cosim.ports import inp, out, par
+
+__all__ = ["VirtualInteractionForce"]
+
+# ------------------------------------------------- virtual interaction force
+class VirtualInteractionForce(Component):
+    """Virtual interaction force at the ankle (Yang 2024, eqs 1-2), the input of TDA/AM/HTDA.
+
+    ``f_v = J^-T (J^T f_ext - tau_a)``, ``tau_a = K_a (M_h qdd + C_h qd + G_h)``
+    with the subject's leg as an analytic 2-link model (M_h, C_h, G_h, J).
+    Memoryless, with direct feedthrough; runs at 800 Hz so that the 80 Hz
+    interaction layer samples a current value.
+
+    Ports
+    -----
+    F_ext_x, F_ext_y : input [N]
+        Measured interaction force at the ankle in H (cuff sensors mapped to the ankle).
+    q_hip, q_knee : input [rad]
+        Joint angles.
+    qd_hip, qd_knee : input [rad/s]
+        Joint velocities.
+    qdd_hip, qdd_knee : input [rad/s2]
+        Joint accelerations.
+    F_int_x, F_int_y : output [N]
+        Virtual interaction force f_v.
+    assist_level : parameter [1]
+        K_a in [0, 1] (0.2, Table I).
+    human_thigh_length, human_shank_length : parameter [m]
+    human_thigh_mass, human_shank_mass : parameter [kg]
+    human_thigh_com, human_shank_com : parameter [m]
+    human_thigh_inertia, human_shank_inertia : parameter [kg.m2]
+        Segment data of the subject (about the COM); defaults: Winter's
+        proportions for 70 kg, 1.75 m.
+    """
+
+    PORTS = (
+        inp("F_ext_x", "N", 0.0, "measured interaction force at the ankle, x"),
+        inp("F_ext_y", "N", 0.0, "measured interaction force at the ankle, y"),
+        inp("q_hip", "rad", 0.0, "hip angle"),
+        inp("q_knee", "rad", 0.3, "knee angle"),
+        inp("qd_hip", "rad/s", 0.0, "hip velocity"),
+        inp("qd_knee", "rad/s", 0.0, "knee velocity"),
+        inp("qdd_hip", "rad/s2", 0.0, "hip acceleration"),
+        inp("qdd_knee", "rad/s2", 0.0, "knee acceleration"),
+        out("F_int_x", "N", 0.0, "virtual interaction force f_v, x"),
+        out("F_int_y", "N", 0.0, "virtual interaction force f_v, y"),
+        par("assist_level", "1", 0.2, "assist level K_a", min=0.0, max=1.0),
+        par("human_thigh_length", "m", 0.43, "subject thigh length", min=1e-3),
+        par("human_shank_length", "m", 0.43, "subject shank length (knee to ankle)", min=1e-3),
+        par("human_thigh_mass", "kg", 7.0, "subject thigh mass", min=1e-6),
+        par("human_shank_mass", "kg", 3.26, "subject shank mass", min=1e-6),
+        par("human_thigh_com", "m", 0.186, "hip to thigh COM distance", min=0.0),
+        par("human_shank_com", "m", 0.186, "knee to shank COM distance", min=0.0),
+        par("human_thigh_inertia", "kg.m2", 0.135, "thigh inertia about its COM", min=0.0),
+        par("human_shank_inertia", "kg.m2", 0.055, "shank inertia about its COM", min=0.0),
+    )
+    PERIOD_NS = 1_250_000
+    FEEDTHROUGH = {
+        "F_int_x": ("F_ext_x", "F_ext_y", "q_hip", "q_knee", "qd_hip", "qd_knee", "qdd_hip", "qdd_knee"),
+        "F_int_y": ("F_ext_x", "F_ext_y", "q_hip", "q_knee", "qd_hip", "qd_knee", "qdd_hip", "qdd_knee"),
+    }
+    CAN_SAVE_STATE = True
+
+    def _initialize(self, start_ns: int) -> None:
+        p = self.p
+        try:
+            self._model = PlanarLegModel(
+                thigh_length=p["human_thigh_length"], shank_length=p["human_shank_length"],
+                thigh_mass=p["human_thigh_mass"], shank_mass=p["human_shank_mass"],
+                thigh_com=p["human_thigh_com"], shank_com=p["human_shank_com"],
+                thigh_inertia=p["human_thigh_inertia"], shank_inertia=p["human_shank_inertia"],
+            )
+        except ControllerParameterError as exc:
+            raise ParameterError(f"component {self.name}: {exc}") from exc
+        self._ka = float(p["assist_level"])
+        self._compute()
+
+    def _compute(self) -> None:
+        u, m = self.u, self._model
+        f = np.array([u[0], u[1]], dtype=float)
+        q = np.array([u[2], u[3]], dtype=float)
+        qd = np.array([u[4], u[5]], dtype=float)
+        qdd = np.array([u[6], u[7]], dtype=float)
+        j = m.jacobian(q)
+        if abs(np.linalg.det(j)) < 1e-9:
+            fv = f  # straight knee: J^-T undefined; pass the measured force through
+        else:
+            tau_a = assist_torque(self._ka, m.mass_matrix(q), m.coriolis_matrix(q, qd), m.gravity_torque(q), qd, qdd)
+            fv = virtual_interaction_force(f, j, tau_a)  # Yang 2024, eqs 1-2
+        self.y[0], self.y[1] = float(fv[0]), float(fv[1])
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self._compute()
