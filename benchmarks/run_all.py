@@ -25,6 +25,7 @@ BENCHMARKS = {
     "assistance": (["20000"], ["3000"]),
     "interaction": ([], ["--updates", "1000"]),
     "obstacle": (["--repeat", "2"], ["--quick", "--native-only"]),
+    "tick": ([], ["--repeat", "1", "--stop", "0.5"]),
     "hil": (["--duration", "60"], ["--duration", "5"]),
 }
 
