@@ -4,6 +4,13 @@ A port has a name, a causality (input, output, parameter), a type (Real,
 Integer, Boolean), a unit string, a start value, optional min/max and a
 description. Units are compared as canonical strings: a mismatch is an error,
 never a silent conversion.
+
+Ports may belong to a named *group*: :func:`inp_group`, :func:`out_group` and
+:func:`par_group` declare one scalar port per member, named
+``<group>_<member>`` (``q`` with members ``hip``, ``knee`` gives ``q_hip``,
+``q_knee``), each carrying ``group="q"``. The scalar names are the FMI
+variable names; the group exists for the component's own code
+(``self.u.q``) and for ``FEEDTHROUGH``.
 """
 
 from __future__ import annotations
@@ -11,10 +18,23 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
+from typing import Any, Sequence
 
 from .errors import ComponentError, ParameterError
 
-__all__ = ["Causality", "PortType", "Port", "inp", "out", "par", "canonical_unit", "check_value"]
+__all__ = [
+    "Causality",
+    "PortType",
+    "Port",
+    "inp",
+    "out",
+    "par",
+    "inp_group",
+    "out_group",
+    "par_group",
+    "canonical_unit",
+    "check_value",
+]
 
 
 class Causality(str, Enum):
@@ -74,6 +94,9 @@ class Port:
         Allowed range [unit]; checked when a parameter or input start is set.
     type : PortType
         ``Real`` (default), ``Integer`` or ``Boolean``.
+    group : str
+        Name of the port group the port belongs to (``""`` for none); set by
+        :func:`inp_group`, :func:`out_group` and :func:`par_group`.
     """
 
     name: str
@@ -84,10 +107,13 @@ class Port:
     min: float | None = None
     max: float | None = None
     type: PortType = PortType.REAL
+    group: str = ""
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():
             raise ComponentError(f"port name {self.name!r} is not an identifier")
+        if self.group and not self.group.isidentifier():
+            raise ComponentError(f"port {self.name}: group name {self.group!r} is not an identifier")
         object.__setattr__(self, "causality", Causality(self.causality))
         object.__setattr__(self, "type", PortType(self.type))
         object.__setattr__(self, "unit", canonical_unit(self.unit))
@@ -110,6 +136,91 @@ def out(name: str, unit: str, start: float = 0.0, description: str = "", **kw) -
 def par(name: str, unit: str, start: float = 0.0, description: str = "", **kw) -> Port:
     """Shorthand for a parameter."""
     return Port(name, Causality.PARAMETER, unit, start, description, **kw)
+
+
+def _group(
+    causality: Causality,
+    group: str,
+    members: Sequence[str],
+    unit: str,
+    start: float | Sequence[float],
+    description: str,
+    kw: dict[str, Any],
+) -> tuple[Port, ...]:
+    if isinstance(members, str) or not members:
+        raise ComponentError(f"port group {group}: members must be a non-empty sequence of names, got {members!r}")
+    if isinstance(start, (int, float, bool)):
+        starts = [start] * len(members)
+    else:
+        starts = list(start)
+        if len(starts) != len(members):
+            raise ComponentError(
+                f"port group {group}: {len(starts)} start values for {len(members)} members {tuple(members)}"
+            )
+    return tuple(
+        Port(f"{group}_{m}", causality, unit, s0, f"{description} ({m})" if description else m, group=group, **kw)
+        for m, s0 in zip(members, starts)
+    )
+
+
+def inp_group(
+    group: str,
+    members: Sequence[str],
+    unit: str,
+    start: float | Sequence[float] = 0.0,
+    description: str = "",
+    **kw,
+) -> tuple[Port, ...]:
+    """Input ports ``<group>_<member>``, one per member, in one group.
+
+    Parameters
+    ----------
+    group : str
+        Group name (``q``); the component reads the group as ``self.u.q``.
+    members : sequence of str
+        Member names (``("hip", "knee")``), in the group's order.
+    unit : str
+        Unit of every member.
+    start : float or sequence of float
+        One start value for all members, or one per member [unit].
+    description : str
+        What the group is; each port's description adds its member name.
+    **kw
+        ``min``, ``max``, ``type``, as for :class:`Port`.
+
+    Returns
+    -------
+    tuple of Port
+        The scalar ports; splice them into ``PORTS`` (``*inp_group(...)``).
+    """
+    return _group(Causality.INPUT, group, members, unit, start, description, kw)
+
+
+def out_group(
+    group: str,
+    members: Sequence[str],
+    unit: str,
+    start: float | Sequence[float] = 0.0,
+    description: str = "",
+    **kw,
+) -> tuple[Port, ...]:
+    """Output ports ``<group>_<member>``, one per member, in one group (see :func:`inp_group`)."""
+    return _group(Causality.OUTPUT, group, members, unit, start, description, kw)
+
+
+def par_group(
+    group: str,
+    members: Sequence[str],
+    unit: str,
+    start: float | Sequence[float] = 0.0,
+    description: str = "",
+    **kw,
+) -> tuple[Port, ...]:
+    """Parameters ``<group>_<member>``, one per member, in one group (see :func:`inp_group`).
+
+    Parameters stay in the dict ``self.p`` under their scalar names.
+    """
+    return _group(Causality.PARAMETER, group, members, unit, start, description, kw)
 
 
 def check_value(owner: str, port: Port, value) -> float | int | bool:
