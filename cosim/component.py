@@ -1,50 +1,346 @@
 """The component contract.
 
+Description and instance
+------------------------
 A component declares, once, on its class:
 
 * ``PORTS``: its inputs, outputs and parameters (:class:`cosim.ports.Port`),
-  each with a unit;
+  each with a unit; :func:`~cosim.ports.inp_group`,
+  :func:`~cosim.ports.out_group` and :func:`~cosim.ports.par_group` declare
+  a named group of scalar ports at once (``q`` -> ``q_hip``, ``q_knee``);
 * ``PERIOD_NS``: its default communication period [ns] (a scenario may set
   another);
 * ``FEEDTHROUGH``: for each output, the inputs it depends on directly (an
-  output that is absent depends only on the state);
+  output that is absent depends only on the state). Keys and values may name
+  groups: ``{"tau": ("q", "qd")}`` makes every ``tau_*`` depend on every
+  ``q_*`` and ``qd_*``;
 * ``CAN_SAVE_STATE``: whether :meth:`Component.save_state` works;
 * ``FIXED_STEP``: whether the component only runs at its own period.
 
+From these the class builds, once, a frozen :class:`ComponentSpec`
+(``Cls.describe()``): the ports by causality, the groups, the feedthrough
+expanded to scalar names, and the two generated port-view types. Every
+instance keeps a reference to it in ``self.spec`` (Drake's System vs
+Context: the spec is shared, the instance holds only the values). The FMI
+variables are the scalar ports; groups never reach an FMU, a scenario file or
+a result.
+
+Port views
+----------
+``self.u`` (inputs) and ``self.y`` (outputs) are lists in port order, of a
+``list`` subclass generated for the class with one property per scalar port
+and one per group::
+
+    self.u.q_hip            # one input [its unit]
+    self.u.q                # the group, a tuple in declaration order
+    self.y.tau_hip = v      # one output
+    self.y.tau = (a, b)     # the whole group (its length is checked)
+
+Indexing (``self.u[3]``, ``self.y[:] = ...``) keeps working: the master and
+the FMU slave copy values by index. A port or group whose name is a ``list``
+attribute (``count``, ``index``, ``sort`` ...) is refused when the class is
+defined. ``self.p`` is the parameter dict, by scalar name.
+
+Lifecycle
+---------
 The lifecycle follows FMI co-simulation and is enforced here::
 
     instantiate -> set(parameters, start values) -> initialize(t0)
       -> (set_input ..., do_step(t, dt), get_output ...)* -> terminate
 
 Calls out of order raise :class:`cosim.errors.LifecycleError`; ``terminate``
-is safe to call twice. Subclasses implement only the private hooks
-``_initialize``, ``_do_step`` and, optionally, ``_get_state``/``_set_state``
-(by default a copy of ``self._state``, the usual place for a core's state
-object) and ``_terminate``; they read inputs from ``self.u`` and parameters from
-``self.p`` and write outputs into ``self.y`` (lists in port order).
+is safe to call twice. When a hook (``_initialize``, ``_do_step``,
+``_get_state``, ``_set_state``) raises, the exception propagates unchanged and
+the component is FAILED: every further call except ``terminate`` is refused
+with a :class:`~cosim.errors.LifecycleError` naming the component and the
+first error (:attr:`Component.failure`).
+
+Subclasses implement only the private hooks ``_initialize``, ``_do_step``
+and, optionally, ``_get_state``/``_set_state`` (by default a copy of
+``self._state``, the usual place for a core's state object) and
+``_terminate``; they read inputs from ``self.u`` and parameters from
+``self.p`` and write outputs into ``self.y``.
+
+Binding
+-------
+A master calls :meth:`Component.bind` once, after ``initialize``: it checks
+the lifecycle (STEPPING) and the period (a FIXED_STEP component runs only at
+its own), and returns the public step ``step(t_ns)``, which advances the
+component from ``t_ns`` to ``t_ns + period_ns``. It does no time check (the
+master's schedule guarantees that ``t_ns`` is the component's time), only
+what the FAILED state needs; after a failure or ``terminate`` it refuses.
+:meth:`Component.do_step` is the checked call for everyone else.
 
 Timing semantics of one component: after ``initialize(t0)`` the outputs hold
 their values at ``t0``. ``do_step(t, dt)`` advances the component from ``t``
 to ``t + dt`` with the inputs held constant at the values set before the call
 (zero-order hold); afterwards the outputs are those at ``t + dt``.
+
+Example
+-------
+::
+
+    from cosim.component import Component
+    from cosim.ports import inp_group, out_group, par
+
+    class JointPD(Component):
+        # tau = kp (q_ref - q) - kd qd, per joint
+        JOINTS = ("hip", "knee")
+        PORTS = (
+            *inp_group("q_ref", JOINTS, "rad", 0.0, "reference angle"),
+            *inp_group("q", JOINTS, "rad", 0.0, "measured angle"),
+            *inp_group("qd", JOINTS, "rad/s", 0.0, "measured velocity"),
+            *out_group("tau", JOINTS, "N.m", 0.0, "joint torque command"),
+            par("kp", "N.m/rad", 50.0, "stiffness"),
+            par("kd", "N.m.s/rad", 2.0, "damping"),
+        )
+        FEEDTHROUGH = {"tau": ("q_ref", "q", "qd")}  # every tau_* on every q_ref_*, q_*, qd_*
+
+        def _initialize(self, start_ns):
+            self._compute()
+
+        def _do_step(self, t_ns, dt_ns):
+            self._compute()
+
+        def _compute(self):
+            u, kp, kd = self.u, self.p["kp"], self.p["kd"]
+            self.y.tau = [kp * (r - q) - kd * v for r, q, v in zip(u.q_ref, u.q, u.qd)]
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from enum import Enum
-from typing import Any, ClassVar, Mapping
+from operator import itemgetter
+from types import MappingProxyType
+from typing import Any, Callable, ClassVar, Iterable, Mapping
 
 from .errors import LifecycleError, ParameterError, PortError, StepError
 from .ports import Causality, Port, check_value
 
-__all__ = ["Component", "Lifecycle"]
+__all__ = ["Component", "ComponentSpec", "Lifecycle"]
+
+# Names a port view cannot give a port: they are the list's own.
+_RESERVED = frozenset(dir(list))
 
 
 class Lifecycle(str, Enum):
     INSTANTIATED = "instantiated"
     STEPPING = "stepping"
+    FAILED = "failed"
     TERMINATED = "terminated"
+
+
+# ------------------------------------------------------------------ port views
+def _scalar_setter(i: int) -> Callable[[list, Any], None]:
+    def fset(view: list, value: Any) -> None:
+        view[i] = value
+
+    return fset
+
+
+def _group_getter(idx: tuple[int, ...]) -> Callable[[list], tuple]:
+    if len(idx) > 1:
+        return itemgetter(*idx)  # C-level, returns a tuple
+    (i,) = idx
+    return lambda view: (view[i],)
+
+
+def _group_setter(where: str, members: tuple[str, ...], idx: tuple[int, ...]) -> Callable[[list, Any], None]:
+    n = len(idx)
+    lo = idx[0]
+    hi = lo + n
+    contiguous = idx == tuple(range(lo, hi))
+
+    def fset(view: list, values: Any) -> None:
+        if len(values) != n:
+            raise PortError(f"{where}: {n} values {members} expected, got {len(values)}")
+        if contiguous:
+            view[lo:hi] = values
+        else:
+            for i, v in zip(idx, values):
+                view[i] = v
+
+    return fset
+
+
+def _view_reduce(view: list) -> tuple:
+    return (list, (list(view),))  # a copy or pickle of a view is a plain list
+
+
+def _view_type(label: str, kind: str, ports: tuple[Port, ...], groups: Mapping[str, tuple[str, ...]]) -> type:
+    """A ``list`` subclass with a property per port of ``ports`` and per group."""
+    index = {p.name: i for i, p in enumerate(ports)}
+    ns: dict[str, Any] = {
+        "__slots__": (),
+        "__doc__": f"{kind} of {label} in port order, readable by name: {', '.join(index) or '(none)'}.",
+        "__reduce__": _view_reduce,
+        "names": tuple(index),
+    }
+    for i, p in enumerate(ports):
+        ns[p.name] = property(itemgetter(i), _scalar_setter(i), doc=f"{p.description} [{p.unit}]")
+    for g, members in groups.items():
+        idx = tuple(index[m] for m in members)
+        ns[g] = property(
+            _group_getter(idx),
+            _group_setter(f"{label}: {kind[:-1]} group {g}", members, idx),
+            doc=f"group {g}: {', '.join(members)} (a tuple)",
+        )
+    return type(f"{kind.capitalize()}View", (list,), ns)
+
+
+# ------------------------------------------------------------------------ spec
+@dataclass(frozen=True, eq=False)
+class ComponentSpec:
+    """The frozen description of a component class, shared by its instances.
+
+    Built once per class by :meth:`Component.describe` from its class
+    attributes; never changed afterwards.
+
+    Attributes
+    ----------
+    label : str
+        ``component class <name>``; the start of every message about it.
+    ports : tuple of Port
+        Every port, in declaration order (scalar; groups expanded).
+    inputs, outputs, parameters : tuple of Port
+        The ports by causality, in declaration order.
+    by_name : Mapping[str, Port]
+        Every port by name.
+    input_index, output_index : Mapping[str, int]
+        Position of an input in ``u`` and of an output in ``y``.
+    groups : Mapping[str, tuple of str]
+        Each port group's scalar port names, in declaration order.
+    period_ns : int
+        Default communication period [ns].
+    feedthrough : Mapping[str, tuple of str]
+        Output -> the inputs it depends on directly, scalar names only.
+    can_save_state : bool
+        Whether save/restore of the state works.
+    fixed_step : bool
+        Whether the component runs only at its own period.
+    input_view, output_view : type
+        The generated ``list`` subclasses of ``u`` and ``y``.
+    """
+
+    label: str
+    ports: tuple[Port, ...]
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+    parameters: tuple[Port, ...]
+    by_name: Mapping[str, Port]
+    input_index: Mapping[str, int]
+    output_index: Mapping[str, int]
+    groups: Mapping[str, tuple[str, ...]]
+    period_ns: int
+    feedthrough: Mapping[str, tuple[str, ...]]
+    can_save_state: bool
+    fixed_step: bool
+    input_view: type
+    output_view: type
+
+    @classmethod
+    def from_declaration(
+        cls,
+        label: str,
+        ports: Iterable[Port],
+        period_ns: int,
+        feedthrough: Mapping[str, Iterable[str] | str],
+        can_save_state: bool,
+        fixed_step: bool,
+    ) -> ComponentSpec:
+        """Check a declaration and build its spec.
+
+        Raises
+        ------
+        PortError
+            Naming ``label`` and the port, group or feedthrough entry at fault.
+        """
+        flat: list[Port] = []
+        for p in ports:  # a group helper's tuple may be given unspliced
+            if isinstance(p, Port):
+                flat.append(p)
+            elif isinstance(p, tuple) and all(isinstance(q, Port) for q in p):
+                flat.extend(p)
+            else:
+                raise PortError(f"{label}: PORTS holds {p!r}, which is not a Port")
+        ports = tuple(flat)
+        names = [p.name for p in ports]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise PortError(f"{label}: duplicate port names {dup}")
+        by_name = {p.name: p for p in ports}
+        inputs = tuple(p for p in ports if p.causality is Causality.INPUT)
+        outputs = tuple(p for p in ports if p.causality is Causality.OUTPUT)
+        parameters = tuple(p for p in ports if p.causality is Causality.PARAMETER)
+        groups: dict[str, list[str]] = {}
+        causality_of: dict[str, Causality] = {}
+        for p in ports:
+            if not p.group:
+                continue
+            if p.group in by_name:
+                raise PortError(f"{label}: group {p.group!r} has the name of a port")
+            if causality_of.setdefault(p.group, p.causality) is not p.causality:
+                raise PortError(
+                    f"{label}: group {p.group} mixes {causality_of[p.group].value}s and {p.causality.value}s "
+                    f"(port {p.name})"
+                )
+            groups.setdefault(p.group, []).append(p.name)
+        for p in inputs + outputs:
+            if p.name in _RESERVED:
+                raise PortError(f"{label}: {p.causality.value} {p.name!r} has the name of a list attribute; rename it")
+        for g, c in causality_of.items():
+            if g in _RESERVED and c is not Causality.PARAMETER:
+                raise PortError(f"{label}: group {g!r} has the name of a list attribute; rename it")
+        frozen_groups = {g: tuple(m) for g, m in groups.items()}
+        in_groups = {g: m for g, m in frozen_groups.items() if causality_of[g] is Causality.INPUT}
+        out_groups = {g: m for g, m in frozen_groups.items() if causality_of[g] is Causality.OUTPUT}
+        input_index = {p.name: i for i, p in enumerate(inputs)}
+        output_index = {p.name: i for i, p in enumerate(outputs)}
+        ft: dict[str, tuple[str, ...]] = {}
+        for key, deps in feedthrough.items():
+            if key in out_groups:
+                keys = out_groups[key]
+            elif key in output_index:
+                keys = (key,)
+            else:
+                raise PortError(f"{label}: FEEDTHROUGH names unknown output {key!r}")
+            if isinstance(deps, str):
+                deps = (deps,)
+            expanded: list[str] = []
+            for d in deps:
+                if d in in_groups:
+                    members = in_groups[d]
+                elif d in input_index:
+                    members = (d,)
+                else:
+                    raise PortError(f"{label}: FEEDTHROUGH of {key} names unknown input {d!r}")
+                expanded.extend(m for m in members if m not in expanded)
+            for k in keys:
+                old = ft.get(k, ())
+                ft[k] = old + tuple(m for m in expanded if m not in old)
+        return cls(
+            label=label,
+            ports=ports,
+            inputs=inputs,
+            outputs=outputs,
+            parameters=parameters,
+            by_name=MappingProxyType(by_name),
+            input_index=MappingProxyType(input_index),
+            output_index=MappingProxyType(output_index),
+            groups=MappingProxyType(frozen_groups),
+            period_ns=period_ns,
+            feedthrough=MappingProxyType(ft),
+            can_save_state=bool(can_save_state),
+            fixed_step=bool(fixed_step),
+            input_view=_view_type(label, "inputs", inputs, in_groups),
+            output_view=_view_type(label, "outputs", outputs, out_groups),
+        )
+
+
+_DECLARATION = ("PORTS", "PERIOD_NS", "FEEDTHROUGH", "CAN_SAVE_STATE", "FIXED_STEP")
+_SPEC_ATTR = "_component_spec_"
 
 
 class Component:
@@ -56,6 +352,18 @@ class Component:
         Instance name, used in every message.
     period_ns : int, optional
         Communication period [ns]; defaults to the class's ``PERIOD_NS``.
+
+    Attributes
+    ----------
+    spec : ComponentSpec
+        The class's frozen description (an instance that sets ``PORTS`` or
+        ``FEEDTHROUGH`` itself, like an imported FMU, gets its own).
+    u, y : list
+        Input and output values in port order, readable by name (port views).
+    p : dict
+        Parameter values by name.
+    failure : str
+        The first error of a FAILED component (``""`` otherwise).
     """
 
     PORTS: ClassVar[tuple[Port, ...]] = ()
@@ -66,33 +374,58 @@ class Component:
     #: ``do_step`` then refuses any other step size.
     FIXED_STEP: ClassVar[bool] = False
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.describe()  # a faulty declaration is an error where the class is defined
+
+    @classmethod
+    def describe(cls) -> ComponentSpec:
+        """The class's :class:`ComponentSpec`, built on first use and cached on the class."""
+        spec = cls.__dict__.get(_SPEC_ATTR)
+        if spec is None:
+            spec = ComponentSpec.from_declaration(
+                f"component class {cls.__qualname__}",
+                cls.PORTS,
+                cls.PERIOD_NS,
+                cls.FEEDTHROUGH,
+                cls.CAN_SAVE_STATE,
+                cls.FIXED_STEP,
+            )
+            setattr(cls, _SPEC_ATTR, spec)
+        return spec
+
     def __init__(self, name: str | None = None, period_ns: int | None = None):
         self.name = name or type(self).__name__
         self.period_ns = int(period_ns if period_ns is not None else self.PERIOD_NS)
         if self.period_ns <= 0:
             raise ParameterError(f"component {self.name}: period {self.period_ns} ns must be positive")
-        ports = self.PORTS
-        names = [p.name for p in ports]
-        if len(set(names)) != len(names):
-            dup = sorted({n for n in names if names.count(n) > 1})
-            raise PortError(f"component {self.name}: duplicate port names {dup}")
-        self.ports: dict[str, Port] = {p.name: p for p in ports}
-        self.input_ports = tuple(p for p in ports if p.causality is Causality.INPUT)
-        self.output_ports = tuple(p for p in ports if p.causality is Causality.OUTPUT)
-        self.parameter_ports = tuple(p for p in ports if p.causality is Causality.PARAMETER)
-        self.input_index = {p.name: i for i, p in enumerate(self.input_ports)}
-        self.output_index = {p.name: i for i, p in enumerate(self.output_ports)}
-        for o, deps in self.FEEDTHROUGH.items():
-            if o not in self.output_index:
-                raise PortError(f"component {self.name}: FEEDTHROUGH names unknown output {o!r}")
-            for d in deps:
-                if d not in self.input_index:
-                    raise PortError(f"component {self.name}: FEEDTHROUGH of {o} names unknown input {d!r}")
-        self.p: dict[str, Any] = {p.name: p.start for p in self.parameter_ports}
-        self.u: list[Any] = [p.start for p in self.input_ports]
-        self.y: list[Any] = [p.start for p in self.output_ports]
+        own = self.__dict__
+        if any(k in own for k in _DECLARATION):  # declared per instance (an imported FMU)
+            spec = ComponentSpec.from_declaration(
+                f"component {self.name}",
+                self.PORTS,
+                self.PERIOD_NS,
+                self.FEEDTHROUGH,
+                self.CAN_SAVE_STATE,
+                self.FIXED_STEP,
+            )
+        else:
+            spec = type(self).describe()
+        self.spec = spec
+        self.ports: Mapping[str, Port] = spec.by_name
+        self.input_ports = spec.inputs
+        self.output_ports = spec.outputs
+        self.parameter_ports = spec.parameters
+        self.input_index = spec.input_index
+        self.output_index = spec.output_index
+        self.feedthrough = spec.feedthrough
+        self.p: dict[str, Any] = {p.name: p.start for p in spec.parameters}
+        self.u: list[Any] = spec.input_view(p.start for p in spec.inputs)
+        self.y: list[Any] = spec.output_view(p.start for p in spec.outputs)
         self.time_ns = 0
         self.lifecycle = Lifecycle.INSTANTIATED
+        self.failure = ""
+        self._disarm: list[Callable[[], None]] = []
 
     # ----------------------------------------------------------- description
     def port(self, name: str) -> Port:
@@ -104,8 +437,26 @@ class Component:
             raise PortError(f"component {self.name}: no port {name!r}; known ports: {known}") from None
 
     # ------------------------------------------------------------- lifecycle
+    def _refuse_if_failed(self, call: str) -> None:
+        if self.lifecycle is Lifecycle.FAILED:
+            raise LifecycleError(f"component {self.name}: {call} refused: the component failed: {self.failure}")
+
+    def _fail(self, hook: str, exc: BaseException) -> None:
+        """Enter FAILED after ``hook`` raised ``exc``; the first error is kept."""
+        if self.lifecycle in (Lifecycle.FAILED, Lifecycle.TERMINATED):
+            return
+        self.failure = f"{hook} at t={self.time_ns / 1e9:.9g} s raised {type(exc).__name__}: {exc}"
+        self.lifecycle = Lifecycle.FAILED
+        self._disarm_steps()
+
+    def _disarm_steps(self) -> None:
+        for disarm in self._disarm:
+            disarm()
+        self._disarm.clear()
+
     def set(self, name: str, value: Any) -> None:
         """Set a parameter (before ``initialize``) or an input's value."""
+        self._refuse_if_failed("set")
         port = self.port(name)
         if port.causality is Causality.OUTPUT:
             raise PortError(f"component {self.name}: {name} is an output and cannot be set")
@@ -127,15 +478,21 @@ class Component:
             self.set(k, v)
 
     def initialize(self, start_ns: int = 0) -> None:
-        """Leave the configuration phase; outputs then hold their values at ``start_ns``."""
+        """Leave the configuration phase; outputs then hold their values at ``start_ns`` [ns]."""
+        self._refuse_if_failed("initialize")
         if self.lifecycle is not Lifecycle.INSTANTIATED:
             raise LifecycleError(f"component {self.name}: initialize called in state {self.lifecycle.value}")
         self.time_ns = int(start_ns)
-        self._initialize(self.time_ns)
+        try:
+            self._initialize(self.time_ns)
+        except BaseException as exc:
+            self._fail("initialize", exc)
+            raise
         self.lifecycle = Lifecycle.STEPPING
 
     def set_input(self, name: str, value: Any) -> None:
         """Set an input value (held over the next step)."""
+        self._refuse_if_failed("set_input")
         port = self.port(name)
         if port.causality is not Causality.INPUT:
             raise PortError(f"component {self.name}: {name} is a {port.causality.value}, not an input")
@@ -144,6 +501,7 @@ class Component:
 
     def get(self, name: str) -> Any:
         """Value of any port: output, input or parameter."""
+        self._refuse_if_failed("get")
         port = self.port(name)
         if port.causality is Causality.OUTPUT:
             return self.y[self.output_index[name]]
@@ -154,7 +512,8 @@ class Component:
     get_output = get
 
     def do_step(self, t_ns: int, dt_ns: int) -> None:
-        """Advance from ``t_ns`` to ``t_ns + dt_ns`` [ns] with the inputs held."""
+        """Advance from ``t_ns`` to ``t_ns + dt_ns`` [ns] with the inputs held (every argument checked)."""
+        self._refuse_if_failed("do_step")
         if self.lifecycle is not Lifecycle.STEPPING:
             raise LifecycleError(f"component {self.name}: do_step called in state {self.lifecycle.value}")
         if t_ns != self.time_ns:
@@ -163,40 +522,114 @@ class Component:
             )
         if dt_ns <= 0:
             raise StepError(f"component {self.name}: step size {dt_ns} ns must be positive")
-        if self.FIXED_STEP and dt_ns != self.period_ns:
+        self._check_fixed_step(dt_ns)
+        try:
+            self._do_step(t_ns, dt_ns)
+        except BaseException as exc:
+            self._fail("do_step", exc)
+            raise
+        self.time_ns = t_ns + dt_ns
+
+    def _check_fixed_step(self, dt_ns: int) -> None:
+        if self.spec.fixed_step and dt_ns != self.period_ns:
             raise StepError(
                 f"component {self.name}: step {dt_ns} ns differs from its period {self.period_ns} ns "
                 "(it is built for that period)"
             )
-        self._do_step(t_ns, dt_ns)
-        self.time_ns = t_ns + dt_ns
+
+    def bind(self, period_ns: int) -> Callable[[int], None]:
+        """Check once what a fixed schedule keeps true and return the public step for it.
+
+        Parameters
+        ----------
+        period_ns : int
+            The step the caller will always take [ns].
+
+        Returns
+        -------
+        callable
+            ``step(t_ns)``: advance from ``t_ns`` to ``t_ns + period_ns`` [ns].
+            The caller guarantees that ``t_ns`` is the component's time (a
+            master's schedule does); the step checks nothing else, so it is
+            as fast as the hook. A hook that raises makes the component
+            FAILED; after that, or after ``terminate``, the step refuses with
+            a :class:`LifecycleError`.
+
+        Raises
+        ------
+        LifecycleError
+            If the component is not STEPPING (initialize it first).
+        StepError
+            If ``period_ns`` is not positive, or differs from the period of a
+            FIXED_STEP component.
+        """
+        self._refuse_if_failed("bind")
+        if self.lifecycle is not Lifecycle.STEPPING:
+            raise LifecycleError(f"component {self.name}: bind called in state {self.lifecycle.value}")
+        if period_ns <= 0:
+            raise StepError(f"component {self.name}: step size {period_ns} ns must be positive")
+        self._check_fixed_step(period_ns)
+        hook = self._do_step  # looked up once: an instance may wrap its hook before binding
+        comp = self
+
+        def step(t_ns: int) -> None:
+            try:
+                hook(t_ns, period_ns)
+            except BaseException as exc:
+                comp._fail("do_step", exc)
+                raise
+            comp.time_ns = t_ns + period_ns
+
+        def refuse(t_ns: int, dt_ns: int) -> None:
+            comp._refuse_if_failed("do_step")
+            raise LifecycleError(f"component {comp.name}: do_step called in state {comp.lifecycle.value}")
+
+        def disarm() -> None:
+            nonlocal hook
+            hook = refuse
+
+        self._disarm.append(disarm)
+        step.__qualname__ = f"{type(self).__qualname__}.bound_step"
+        return step
 
     def save_state(self) -> Any:
         """A copy of the full mutable state (for rollback and sweeps)."""
-        if not self.CAN_SAVE_STATE:
+        self._refuse_if_failed("save_state")
+        if not self.spec.can_save_state:
             raise LifecycleError(f"component {self.name}: cannot save its state (CAN_SAVE_STATE is False)")
         if self.lifecycle is not Lifecycle.STEPPING:
             raise LifecycleError(f"component {self.name}: save_state called in state {self.lifecycle.value}")
-        return (self.time_ns, list(self.u), list(self.y), self._get_state())
+        try:
+            state = self._get_state()
+        except BaseException as exc:
+            self._fail("get_state", exc)
+            raise
+        return (self.time_ns, list(self.u), list(self.y), state)
 
     def restore_state(self, state: Any) -> None:
         """Restore a state returned by :meth:`save_state`."""
-        if not self.CAN_SAVE_STATE:
+        self._refuse_if_failed("restore_state")
+        if not self.spec.can_save_state:
             raise LifecycleError(f"component {self.name}: cannot restore its state (CAN_SAVE_STATE is False)")
         if self.lifecycle is not Lifecycle.STEPPING:
             raise LifecycleError(f"component {self.name}: restore_state called in state {self.lifecycle.value}")
         t, u, y, s = state
         self.time_ns, self.u[:], self.y[:] = t, u, y
-        self._set_state(s)
+        try:
+            self._set_state(s)
+        except BaseException as exc:
+            self._fail("set_state", exc)
+            raise
 
     def terminate(self) -> None:
-        """Release resources; safe to call twice."""
+        """Release resources; safe to call twice, and the one call a FAILED component accepts."""
         if self.lifecycle is Lifecycle.TERMINATED:
             return
         try:
             self._terminate()
         finally:
             self.lifecycle = Lifecycle.TERMINATED
+            self._disarm_steps()
 
     def _require_alive(self, call: str) -> None:
         if self.lifecycle is Lifecycle.TERMINATED:

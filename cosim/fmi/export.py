@@ -8,7 +8,7 @@ with:
 * ``UnitDefinitions`` and a ``unit`` on every Real variable;
 * ``min``/``max`` from the ports;
 * ``ModelStructure/Outputs`` with each output's direct-feedthrough
-  dependencies (indices of the inputs in ``FEEDTHROUGH``, empty for none);
+  dependencies (indices of the inputs in the expanded ``FEEDTHROUGH``, empty for none);
 * ``ModelStructure/InitialUnknowns`` listing the outputs;
 * a ``DefaultExperiment`` whose step size is the component's period.
 
@@ -176,7 +176,7 @@ def complete_model_description(fmu: Path, cls: type[Component], stop_time: float
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
     for p in comp.output_ports:
-        deps = comp.FEEDTHROUGH.get(p.name, ())
+        deps = comp.feedthrough.get(p.name, ())
         ET.SubElement(
             outs,
             "Unknown",

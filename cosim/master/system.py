@@ -165,7 +165,7 @@ class System:
         for c in self.connections:
             edges.setdefault((c.src, c.src_port), []).append((c.dst, c.dst_port))
         for name, comp in self.components.items():
-            for o, deps in comp.FEEDTHROUGH.items():
+            for o, deps in comp.feedthrough.items():
                 for i in deps:
                     edges.setdefault((name, i), []).append((name, o))
         return edges
@@ -200,7 +200,7 @@ class System:
         preds: dict[str, set[str]] = {n: set() for n in names}
         for c in self.connections:
             dst = self.components[c.dst]
-            if c.src != c.dst and any(c.dst_port in deps for deps in dst.FEEDTHROUGH.values()):
+            if c.src != c.dst and any(c.dst_port in deps for deps in dst.feedthrough.values()):
                 preds[c.dst].add(c.src)
         order: list[str] = []
         ready = sorted((n for n in names if not preds[n]), key=rank.get)
