@@ -18,6 +18,10 @@ pinned by a test in tests/master/test_master_semantics.py. In short:
    the last row is at the stop time, with the inputs a step there would get.
 7. NaN/Inf outputs stop the run naming component, output, time and value;
    rows already recorded are kept.
+
+Each component is bound once, after it is initialized
+(:meth:`cosim.component.Component.bind`: lifecycle and period checked
+there); every tick calls the bound public step, never a private hook.
 """
 
 from __future__ import annotations
@@ -134,16 +138,9 @@ class Master:
         stims: dict[str, list[tuple]] = {n: [] for n in comps}
         for (cname, pname), fn in sysm.stimuli.items():
             stims[cname].append((comps[cname].input_index[pname], fn))
+        # the per-tick schedule is built by initialize, once every component is bound
         self._slots: list[tuple[list, list]] = []
-        for s in range(n_slots):
-            t = s * base
-            due = [n for n in order if t % comps[n].period_ns == 0]
-            snaps = [(self.held[n], comps[n].y) for n in due]
-            steps = [
-                (n, comps[n], comps[n]._do_step, comps[n].period_ns, incoming[n], stims[n], comps[n].y)
-                for n in due
-            ]
-            self._slots.append((snaps, steps))
+        self._n_slots = n_slots
         self._incoming = incoming
         self._stims = stims
         # recording
@@ -175,6 +172,18 @@ class Master:
             )
         self._rec_every = interval // base
 
+    def _schedule(self, steppers: dict[str, Callable[[int], None]]) -> None:
+        """Per slot of the hyperperiod: the snapshots to take and the bound steps to call, in order."""
+        comps = self.system.components
+        base = self.base_ns
+        self._slots = []
+        for s in range(self._n_slots):
+            t = s * base
+            due = [n for n in self.order if t % comps[n].period_ns == 0]
+            snaps = [(self.held[n], comps[n].y) for n in due]
+            steps = [(n, comps[n], steppers[n], self._incoming[n], self._stims[n], comps[n].y) for n in due]
+            self._slots.append((snaps, steps))
+
     def initialize(self, stop_ns: int) -> None:
         """Validate the system, build the schedule and initialize every component at t=0."""
         if stop_ns <= 0:
@@ -198,6 +207,9 @@ class Master:
                 raise StepError(f"component {name}: initialize failed: {exc}") from exc
             self.held[name][:] = comp.y
             comp.check_outputs_finite()
+        # bind once: lifecycle and period checked here, so the tick calls each public step unchecked
+        steppers = {name: comps[name].bind(comps[name].period_ns) for name in self.order}
+        self._schedule(steppers)
         self._initialized = True
         self.info.status = "initialized"
         if self.sink is not None:
@@ -223,7 +235,7 @@ class Master:
         for h, y in snaps:
             h[:] = y
         isfinite = math.isfinite
-        for name, comp, do_step, dt, copies, stims, y in ops:
+        for name, comp, step, copies, stims, y in ops:
             self._current = name
             for du, di, sl, si in copies:
                 du[di] = sl[si]
@@ -232,8 +244,7 @@ class Master:
                 u = comp.u
                 for di, fn in stims:
                     u[di] = fn(ts)
-            do_step(t, dt)
-            comp.time_ns = t + dt
+            step(t)
             if not isfinite(sum(y)):
                 comp.check_outputs_finite()
         if k % self._rec_every == 0:
