@@ -2,7 +2,10 @@
 
 They are also the model for writing a component: declare ``PORTS``, the
 period and the feedthrough on the class, build the core in ``_initialize``
-and advance it in ``_do_step``.
+and advance it in ``_do_step``; read inputs and write outputs by name
+(``self.u.F``, ``self.y.x = ...``), and declare joint-wise ports as groups
+(:class:`JointPD`: ``self.u.q`` is the tuple ``(q_hip, q_knee)``), never by
+position.
 """
 
 from __future__ import annotations
@@ -11,9 +14,9 @@ import numpy as np
 from scipy.linalg import expm
 
 from cosim.component import Component
-from cosim.ports import inp, out, par
+from cosim.ports import inp, inp_group, out, out_group, par
 
-__all__ = ["MassSpringDamper", "PDPositionController", "Gain", "Integrator", "Minimum"]
+__all__ = ["MassSpringDamper", "PDPositionController", "Gain", "Integrator", "Minimum", "JointPD"]
 
 
 class MassSpringDamper(Component):
@@ -56,7 +59,7 @@ class MassSpringDamper(Component):
     def _initialize(self, start_ns: int) -> None:
         self._x = np.array([self.p["x0"], self.p["v0"]], dtype=float)
         self._dt_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.y[0], self.y[1] = float(self._x[0]), float(self._x[1])
+        self.y.x, self.y.v = float(self._x[0]), float(self._x[1])
 
     def _discrete(self, dt_ns: int) -> tuple[np.ndarray, np.ndarray]:
         m, k, c = self.p["mass"], self.p["stiffness"], self.p["damping"]
@@ -72,11 +75,11 @@ class MassSpringDamper(Component):
             ab = self._dt_cache[dt_ns] = self._discrete(dt_ns)
         a, b = ab
         x = self._x
-        f = self.u[0]
+        f = self.u.F
         x0 = a[0, 0] * x[0] + a[0, 1] * x[1] + b[0] * f
         x1 = a[1, 0] * x[0] + a[1, 1] * x[1] + b[1] * f
         x[0], x[1] = x0, x1
-        self.y[0], self.y[1] = float(x0), float(x1)
+        self.y.x, self.y.v = float(x0), float(x1)
 
     def _get_state(self):
         return self._x.copy()
@@ -117,10 +120,10 @@ class PDPositionController(Component):
     CAN_SAVE_STATE = True
 
     def _compute(self) -> None:
-        x_ref, x, v = self.u
-        f = self.p["kp"] * (x_ref - x) - self.p["kd"] * v
+        u = self.u
+        f = self.p["kp"] * (u.x_ref - u.x) - self.p["kd"] * u.v
         fmax = self.p["F_max"]
-        self.y[0] = max(-fmax, min(fmax, f))
+        self.y.F = max(-fmax, min(fmax, f))
 
     def _initialize(self, start_ns: int) -> None:
         self._compute()
@@ -148,10 +151,10 @@ class Gain(Component):
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
-        self.y[0] = self.p["k"] * self.u[0]
+        self.y.y = self.p["k"] * self.u.u
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self.y[0] = self.p["k"] * self.u[0]
+        self.y.y = self.p["k"] * self.u.u
 
 
 class Integrator(Component):
@@ -175,10 +178,10 @@ class Integrator(Component):
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
-        self.y[0] = float(self.p["y0"])
+        self.y.y = float(self.p["y0"])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self.y[0] = self.y[0] + self.p["k"] * self.u[0] * (dt_ns * 1e-9)
+        self.y.y = self.y.y + self.p["k"] * self.u.u * (dt_ns * 1e-9)
 
 
 class Minimum(Component):
@@ -201,7 +204,55 @@ class Minimum(Component):
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
-        self.y[0] = min(self.u[0], self.u[1])
+        self.y.y = min(self.u.a, self.u.b)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self.y[0] = min(self.u[0], self.u[1])
+        self.y.y = min(self.u.a, self.u.b)
+
+
+class JointPD(Component):
+    """Joint-wise PD control of a hip/knee leg, tau = kp (q_ref - q) - kd qd.
+
+    The worked example of port groups: each group expands to one scalar port
+    per joint (``q`` -> ``q_hip``, ``q_knee``, the FMI variable names), the
+    code reads and writes whole groups (``self.u.q``, ``self.y.tau = ...``),
+    and the feedthrough names groups.
+
+    Ports
+    -----
+    q_ref_hip, q_ref_knee : input [rad]
+        Reference joint angles (group ``q_ref``).
+    q_hip, q_knee : input [rad]
+        Measured joint angles (group ``q``).
+    qd_hip, qd_knee : input [rad/s]
+        Measured joint velocities (group ``qd``).
+    tau_hip, tau_knee : output [N.m]
+        Joint torque commands (group ``tau``), clamped to +-tau_max.
+    kp : parameter [N.m/rad]
+    kd : parameter [N.m.s/rad]
+    tau_max : parameter [N.m]
+    """
+
+    JOINTS = ("hip", "knee")
+    PORTS = (
+        *inp_group("q_ref", JOINTS, "rad", 0.0, "reference joint angle"),
+        *inp_group("q", JOINTS, "rad", 0.0, "measured joint angle"),
+        *inp_group("qd", JOINTS, "rad/s", 0.0, "measured joint velocity"),
+        *out_group("tau", JOINTS, "N.m", 0.0, "joint torque command"),
+        par("kp", "N.m/rad", 50.0, "stiffness", min=0.0),
+        par("kd", "N.m.s/rad", 2.0, "damping", min=0.0),
+        par("tau_max", "N.m", 40.0, "torque limit", min=0.0),
+    )
+    FEEDTHROUGH = {"tau": ("q_ref", "q", "qd")}
+    CAN_SAVE_STATE = True
+
+    def _compute(self) -> None:
+        u = self.u
+        kp, kd, lim = self.p["kp"], self.p["kd"], self.p["tau_max"]
+        self.y.tau = [max(-lim, min(lim, kp * (r - q) - kd * v)) for r, q, v in zip(u.q_ref, u.q, u.qd)]
+
+    def _initialize(self, start_ns: int) -> None:
+        self._compute()
+
+    def _do_step(self, t_ns: int, dt_ns: int) -> None:
+        self._compute()
