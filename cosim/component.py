@@ -41,6 +41,14 @@ the FMU slave copy values by index. A port or group whose name is a ``list``
 attribute (``count``, ``index``, ``sort`` ...) is refused when the class is
 defined. ``self.p`` is the parameter dict, by scalar name.
 
+Cost, measured on CPython 3.11 (best of 25, this 2-core machine): a plain
+list index reads in 18 ns; a view reads in 83 ns by index and 99 ns by name,
+writes in 41 ns by index and 160 ns by name; a two-member group reads in
+233 ns and writes in 325 ns. A list subclass misses the interpreter's
+list fast path (its ``__getitem__`` goes through the generic slot), so the
+hot loop of a shell can take the group once (``q = self.u.q``) and work on
+the tuple.
+
 Lifecycle
 ---------
 The lifecycle follows FMI co-simulation and is enforced here::
