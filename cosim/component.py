@@ -19,35 +19,36 @@ A component declares, once, on its class:
 
 From these the class builds, once, a frozen :class:`ComponentSpec`
 (``Cls.describe()``): the ports by causality, the groups, the feedthrough
-expanded to scalar names, and the two generated port-view types. Every
+expanded to scalar names, and the two port maps ``U`` and ``Y``. Every
 instance keeps a reference to it in ``self.spec`` (Drake's System vs
 Context: the spec is shared, the instance holds only the values). The FMI
 variables are the scalar ports; groups never reach an FMU, a scenario file or
 a result.
 
-Port views
-----------
-``self.u`` (inputs) and ``self.y`` (outputs) are lists in port order, of a
-``list`` subclass generated for the class with one property per scalar port
-and one per group::
+Ports by name
+-------------
+``self.u`` (inputs) and ``self.y`` (outputs) are plain lists in port order;
+``self.U`` and ``self.Y`` say where each port and each group sits in them,
+resolved once per class (:class:`PortMap`)::
 
-    self.u.q_hip            # one input [its unit]
-    self.u.q                # the group, a tuple in declaration order
-    self.y.tau_hip = v      # one output
-    self.y.tau = (a, b)     # the whole group (its length is checked)
+    u, y, U, Y = self.u, self.y, self.U, self.Y
+    q_hip = u[U.q_hip]          # one input [its unit]
+    q = u[U.q]                  # a group: the list of its members, in declaration order
+    y[Y.tau_hip] = v            # one output
+    y[Y.tau] = (a, b)           # a whole group: exactly as many values as members
 
-Indexing (``self.u[3]``, ``self.y[:] = ...``) keeps working: the master and
-the FMU slave copy values by index. A port or group whose name is a ``list``
-attribute (``count``, ``index``, ``sort`` ...) is refused when the class is
-defined. ``self.p`` is the parameter dict, by scalar name.
+A shell never writes a position (``u[3]``, ``y[0:2]``, ``y[j + 1]``):
+tests/core/test_port_literals.py fails on one. ``self.p`` is the parameter dict, by scalar name.
 
-Cost, measured on CPython 3.11 (best of 25, this 2-core machine): a plain
-list index reads in 18 ns; a view reads in 83 ns by index and 99 ns by name,
-writes in 41 ns by index and 160 ns by name; a two-member group reads in
-233 ns and writes in 325 ns. A list subclass misses the interpreter's
-list fast path (its ``__getitem__`` goes through the generic slot), so the
-hot loop of a shell can take the group once (``q = self.u.q``) and work on
-the tuple.
+Why lists and maps, not attribute views: the master and the FMU slave copy
+values between components by index on every tick, and CPython 3.11 indexes
+an exact ``list`` on its fast path but a ``list`` subclass with properties
+through the generic slot: measured here (best of 25), a plain list reads in
+18 ns, a subclass by index in 83 ns and by a property in 99 ns (writes 18 /
+41 / 160 ns), which made the obstacle scenario's 800 Hz tick 8 % slower. A
+map's slot read is an attribute load on a ``__slots__`` instance (about as
+cheap as the index itself), so ``u[U.q_hip]`` costs what ``u[0]`` cost plus
+one slot load.
 
 Lifecycle
 ---------
@@ -112,7 +113,8 @@ Example
 
         def _compute(self):
             u, kp, kd = self.u, self.p["kp"], self.p["kd"]
-            self.y.tau = [kp * (r - q) - kd * v for r, q, v in zip(u.q_ref, u.q, u.qd)]
+            U = self.U
+            self.y[self.Y.tau] = [kp * (r - q) - kd * v for r, q, v in zip(u[U.q_ref], u[U.q], u[U.qd])]
 """
 
 from __future__ import annotations
@@ -120,18 +122,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from operator import itemgetter
 from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Iterable, Mapping
 
 from .errors import LifecycleError, ParameterError, PortError, StepError
 from .ports import Causality, Port, check_value
 
-__all__ = ["Component", "ComponentSpec", "Lifecycle"]
-
-# Names a port view cannot give a port: they are the list's own.
-_RESERVED = frozenset(dir(list))
-
+__all__ = ["Component", "ComponentSpec", "Lifecycle", "PortMap"]
 
 class Lifecycle(str, Enum):
     INSTANTIATED = "instantiated"
@@ -140,62 +137,39 @@ class Lifecycle(str, Enum):
     TERMINATED = "terminated"
 
 
-# ------------------------------------------------------------------ port views
-def _scalar_setter(i: int) -> Callable[[list, Any], None]:
-    def fset(view: list, value: Any) -> None:
-        view[i] = value
+# ------------------------------------------------------------------ port maps
+class PortMap:
+    """Where each port of one kind sits in its value list: ``U.q_hip`` -> 0, ``U.q`` -> slice(0, 2).
 
-    return fset
+    One generated subclass per component class and kind (inputs, outputs), with a slot per
+    scalar port (its index) and per group (the slice of its members, which are contiguous);
+    the instance is frozen once built. Read as ``u[U.q_hip]`` or ``y[Y.tau] = (a, b)``.
+    """
 
+    __slots__ = ()
 
-def _group_getter(idx: tuple[int, ...]) -> Callable[[list], tuple]:
-    if len(idx) > 1:
-        return itemgetter(*idx)  # C-level, returns a tuple
-    (i,) = idx
-    return lambda view: (view[i],)
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"{type(self).__name__} is frozen; {name} cannot be set")
 
-
-def _group_setter(where: str, members: tuple[str, ...], idx: tuple[int, ...]) -> Callable[[list, Any], None]:
-    n = len(idx)
-    lo = idx[0]
-    hi = lo + n
-    contiguous = idx == tuple(range(lo, hi))
-
-    def fset(view: list, values: Any) -> None:
-        if len(values) != n:
-            raise PortError(f"{where}: {n} values {members} expected, got {len(values)}")
-        if contiguous:
-            view[lo:hi] = values
-        else:
-            for i, v in zip(idx, values):
-                view[i] = v
-
-    return fset
+    def __repr__(self) -> str:
+        items = ", ".join(f"{n}={getattr(self, n)!r}" for n in type(self).__slots__)
+        return f"<{type(self).__name__} {items}>"
 
 
-def _view_reduce(view: list) -> tuple:
-    return (list, (list(view),))  # a copy or pickle of a view is a plain list
-
-
-def _view_type(label: str, kind: str, ports: tuple[Port, ...], groups: Mapping[str, tuple[str, ...]]) -> type:
-    """A ``list`` subclass with a property per port of ``ports`` and per group."""
+def _port_map(label: str, kind: str, ports: tuple[Port, ...], groups: Mapping[str, tuple[str, ...]]) -> PortMap:
+    """The frozen :class:`PortMap` of ``ports`` (a ``kind`` of ``label``) and their ``groups``."""
     index = {p.name: i for i, p in enumerate(ports)}
-    ns: dict[str, Any] = {
-        "__slots__": (),
-        "__doc__": f"{kind} of {label} in port order, readable by name: {', '.join(index) or '(none)'}.",
-        "__reduce__": _view_reduce,
-        "names": tuple(index),
-    }
-    for i, p in enumerate(ports):
-        ns[p.name] = property(itemgetter(i), _scalar_setter(i), doc=f"{p.description} [{p.unit}]")
+    where: dict[str, int | slice] = dict(index)
     for g, members in groups.items():
-        idx = tuple(index[m] for m in members)
-        ns[g] = property(
-            _group_getter(idx),
-            _group_setter(f"{label}: {kind[:-1]} group {g}", members, idx),
-            doc=f"group {g}: {', '.join(members)} (a tuple)",
-        )
-    return type(f"{kind.capitalize()}View", (list,), ns)
+        idx = [index[m] for m in members]
+        if idx != list(range(idx[0], idx[0] + len(idx))):
+            raise PortError(f"{label}: the {kind[:-1]}s of group {g} ({', '.join(members)}) are not declared together")
+        where[g] = slice(idx[0], idx[0] + len(idx))
+    cls = type(f"{kind.capitalize()}Map", (PortMap,), {"__slots__": tuple(where), "__doc__": PortMap.__doc__})
+    m = cls()
+    for name, at in where.items():
+        object.__setattr__(m, name, at)
+    return m
 
 
 # ------------------------------------------------------------------------ spec
@@ -228,8 +202,8 @@ class ComponentSpec:
         Whether save/restore of the state works.
     fixed_step : bool
         Whether the component runs only at its own period.
-    input_view, output_view : type
-        The generated ``list`` subclasses of ``u`` and ``y``.
+    U, Y : PortMap
+        Where each input (each output) and each group sits in ``u`` (``y``).
     """
 
     label: str
@@ -245,8 +219,8 @@ class ComponentSpec:
     feedthrough: Mapping[str, tuple[str, ...]]
     can_save_state: bool
     fixed_step: bool
-    input_view: type
-    output_view: type
+    U: PortMap
+    Y: PortMap
 
     @classmethod
     def from_declaration(
@@ -295,12 +269,6 @@ class ComponentSpec:
                     f"(port {p.name})"
                 )
             groups.setdefault(p.group, []).append(p.name)
-        for p in inputs + outputs:
-            if p.name in _RESERVED:
-                raise PortError(f"{label}: {p.causality.value} {p.name!r} has the name of a list attribute; rename it")
-        for g, c in causality_of.items():
-            if g in _RESERVED and c is not Causality.PARAMETER:
-                raise PortError(f"{label}: group {g!r} has the name of a list attribute; rename it")
         frozen_groups = {g: tuple(m) for g, m in groups.items()}
         in_groups = {g: m for g, m in frozen_groups.items() if causality_of[g] is Causality.INPUT}
         out_groups = {g: m for g, m in frozen_groups.items() if causality_of[g] is Causality.OUTPUT}
@@ -342,8 +310,8 @@ class ComponentSpec:
             feedthrough=MappingProxyType(ft),
             can_save_state=bool(can_save_state),
             fixed_step=bool(fixed_step),
-            input_view=_view_type(label, "inputs", inputs, in_groups),
-            output_view=_view_type(label, "outputs", outputs, out_groups),
+            U=_port_map(label, "inputs", inputs, in_groups),
+            Y=_port_map(label, "outputs", outputs, out_groups),
         )
 
 
@@ -367,7 +335,9 @@ class Component:
         The class's frozen description (an instance that sets ``PORTS`` or
         ``FEEDTHROUGH`` itself, like an imported FMU, gets its own).
     u, y : list
-        Input and output values in port order, readable by name (port views).
+        Input and output values in port order (plain lists).
+    U, Y : PortMap
+        Where each input / output and each group sits in ``u`` / ``y``.
     p : dict
         Parameter values by name.
     failure : str
@@ -428,8 +398,9 @@ class Component:
         self.output_index = spec.output_index
         self.feedthrough = spec.feedthrough
         self.p: dict[str, Any] = {p.name: p.start for p in spec.parameters}
-        self.u: list[Any] = spec.input_view(p.start for p in spec.inputs)
-        self.y: list[Any] = spec.output_view(p.start for p in spec.outputs)
+        self.U, self.Y = spec.U, spec.Y
+        self.u: list[Any] = [p.start for p in spec.inputs]
+        self.y: list[Any] = [p.start for p in spec.outputs]
         self.time_ns = 0
         self.lifecycle = Lifecycle.INSTANTIATED
         self.failure = ""

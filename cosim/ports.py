@@ -10,7 +10,7 @@ Ports may belong to a named *group*: :func:`inp_group`, :func:`out_group` and
 ``<group>_<member>`` (``q`` with members ``hip``, ``knee`` gives ``q_hip``,
 ``q_knee``), each carrying ``group="q"``. The scalar names are the FMI
 variable names; the group exists for the component's own code
-(``self.u.q``) and for ``FEEDTHROUGH``.
+(``u[U.q]``) and for ``FEEDTHROUGH``.
 """
 
 from __future__ import annotations
@@ -176,7 +176,7 @@ def inp_group(
     Parameters
     ----------
     group : str
-        Group name (``q``); the component reads the group as ``self.u.q``.
+        Group name (``q``); the component reads the group as ``self.u[self.U.q]``.
     members : sequence of str
         Member names (``("hip", "knee")``), in the group's order.
     unit : str

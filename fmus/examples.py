@@ -3,8 +3,8 @@
 They are also the model for writing a component: declare ``PORTS``, the
 period and the feedthrough on the class, build the core in ``_initialize``
 and advance it in ``_do_step``; read inputs and write outputs by name
-(``self.u.F``, ``self.y.x = ...``), and declare joint-wise ports as groups
-(:class:`JointPD`: ``self.u.q`` is the tuple ``(q_hip, q_knee)``), never by
+(``self.u[self.U.F]``, ``self.y[self.Y.x] = ...``), and declare joint-wise ports as groups
+(:class:`JointPD`: ``u[U.q]`` is the list ``[q_hip, q_knee]``), never by
 position.
 """
 
@@ -59,7 +59,8 @@ class MassSpringDamper(Component):
     def _initialize(self, start_ns: int) -> None:
         self._x = np.array([self.p["x0"], self.p["v0"]], dtype=float)
         self._dt_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.y.x, self.y.v = float(self._x[0]), float(self._x[1])
+        y, Y = self.y, self.Y
+        y[Y.x], y[Y.v] = float(self._x[0]), float(self._x[1])
 
     def _discrete(self, dt_ns: int) -> tuple[np.ndarray, np.ndarray]:
         m, k, c = self.p["mass"], self.p["stiffness"], self.p["damping"]
@@ -75,11 +76,12 @@ class MassSpringDamper(Component):
             ab = self._dt_cache[dt_ns] = self._discrete(dt_ns)
         a, b = ab
         x = self._x
-        f = self.u.F
+        f = self.u[self.U.F]
         x0 = a[0, 0] * x[0] + a[0, 1] * x[1] + b[0] * f
         x1 = a[1, 0] * x[0] + a[1, 1] * x[1] + b[1] * f
         x[0], x[1] = x0, x1
-        self.y.x, self.y.v = float(x0), float(x1)
+        y, Y = self.y, self.Y
+        y[Y.x], y[Y.v] = float(x0), float(x1)
 
     def _get_state(self):
         return self._x.copy()
@@ -120,10 +122,10 @@ class PDPositionController(Component):
     CAN_SAVE_STATE = True
 
     def _compute(self) -> None:
-        u = self.u
-        f = self.p["kp"] * (u.x_ref - u.x) - self.p["kd"] * u.v
+        u, U = self.u, self.U
+        f = self.p["kp"] * (u[U.x_ref] - u[U.x]) - self.p["kd"] * u[U.v]
         fmax = self.p["F_max"]
-        self.y.F = max(-fmax, min(fmax, f))
+        self.y[self.Y.F] = max(-fmax, min(fmax, f))
 
     def _initialize(self, start_ns: int) -> None:
         self._compute()
@@ -151,10 +153,10 @@ class Gain(Component):
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
-        self.y.y = self.p["k"] * self.u.u
+        self.y[self.Y.y] = self.p["k"] * self.u[self.U.u]
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self.y.y = self.p["k"] * self.u.u
+        self.y[self.Y.y] = self.p["k"] * self.u[self.U.u]
 
 
 class Integrator(Component):
@@ -178,10 +180,11 @@ class Integrator(Component):
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
-        self.y.y = float(self.p["y0"])
+        self.y[self.Y.y] = float(self.p["y0"])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self.y.y = self.y.y + self.p["k"] * self.u.u * (dt_ns * 1e-9)
+        y, i = self.y, self.Y.y
+        y[i] = y[i] + self.p["k"] * self.u[self.U.u] * (dt_ns * 1e-9)
 
 
 class Minimum(Component):
@@ -204,10 +207,12 @@ class Minimum(Component):
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
-        self.y.y = min(self.u.a, self.u.b)
+        u, U = self.u, self.U
+        self.y[self.Y.y] = min(u[U.a], u[U.b])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self.y.y = min(self.u.a, self.u.b)
+        u, U = self.u, self.U
+        self.y[self.Y.y] = min(u[U.a], u[U.b])
 
 
 class JointPD(Component):
@@ -215,7 +220,7 @@ class JointPD(Component):
 
     The worked example of port groups: each group expands to one scalar port
     per joint (``q`` -> ``q_hip``, ``q_knee``, the FMI variable names), the
-    code reads and writes whole groups (``self.u.q``, ``self.y.tau = ...``),
+    code reads and writes whole groups (``u[U.q]``, ``y[Y.tau] = ...``),
     and the feedthrough names groups.
 
     Ports
@@ -247,9 +252,9 @@ class JointPD(Component):
     CAN_SAVE_STATE = True
 
     def _compute(self) -> None:
-        u = self.u
+        u, U = self.u, self.U
         kp, kd, lim = self.p["kp"], self.p["kd"], self.p["tau_max"]
-        self.y.tau = [max(-lim, min(lim, kp * (r - q) - kd * v)) for r, q, v in zip(u.q_ref, u.q, u.qd)]
+        self.y[self.Y.tau] = [max(-lim, min(lim, kp * (r - q) - kd * v)) for r, q, v in zip(u[U.q_ref], u[U.q], u[U.qd])]
 
     def _initialize(self, start_ns: int) -> None:
         self._compute()

@@ -1,8 +1,9 @@
 """Find port access by position in component shells: ``self.u[3]``, ``y[0]``, ``self.y[:] = ...``.
 
-Shells read and write ports by name (``self.u.q_hip``, ``self.y.tau = ...``).
-This walks Python files with :mod:`ast` and lists every subscript by an
-integer constant (``[3]``, ``[-1]``) or a slice (``[1:3]``, ``[:]``) of
+Shells read and write ports by name through the port maps (``u[U.q_hip]``,
+``y[Y.tau] = ...``). This walks Python files with :mod:`ast` and lists every
+subscript by an integer constant (``[3]``, ``[-1]``), by arithmetic on one
+(``[j + 1]``) or by a slice (``[1:3]``, ``[:]``) of
 
 * ``u`` or ``y``, or any ``<expr>.u`` / ``<expr>.y`` (``self.u``, ``comp.y``);
 * a name assigned from one of those in the same function (``u = self.u``,
@@ -35,6 +36,8 @@ def _is_literal_index(node: ast.AST) -> bool:
         return True
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
         node = node.operand
+    if isinstance(node, ast.BinOp):  # an offset from a position: y[j + 1]
+        return _is_literal_index(node.left) or _is_literal_index(node.right)
     return isinstance(node, ast.Constant) and type(node.value) is int
 
 

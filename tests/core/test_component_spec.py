@@ -1,4 +1,4 @@
-"""Component contract v2: the frozen spec, named port views and groups, binding, the FAILED state."""
+"""Component contract v2: the frozen spec, ports by name and groups (port maps), binding, the FAILED state."""
 
 from __future__ import annotations
 
@@ -40,7 +40,8 @@ class Leg(Component):
     FEEDTHROUGH = {"tau_hip": ("F",), "tau": ("q",)}
 
     def _do_step(self, t_ns, dt_ns):
-        self.y.tau = (self.u.q_hip * self.p["gain_hip"], self.u.q_knee * self.p["gain_knee"])
+        u, U = self.u, self.U
+        self.y[self.Y.tau] = (u[U.q_hip] * self.p["gain_hip"], u[U.q_knee] * self.p["gain_knee"])
 
 
 # ------------------------------------------------------------------ groups
@@ -72,20 +73,16 @@ def test_feedthrough_with_an_unknown_name_fails_where_the_class_is_defined():
             FEEDTHROUGH = {"tau": ("qq",)}
 
 
-@pytest.mark.parametrize("bad", ["count", "index", "sort", "append"])
-def test_a_port_named_like_a_list_attribute_is_refused_at_class_level(bad):
-    with pytest.raises(PortError, match=rf"component class .*Clash: input '{bad}' has the name of a list attribute"):
+@pytest.mark.parametrize("name", ["count", "index", "sort", "append"])
+def test_a_port_named_like_a_list_method_is_fine(name):
+    class Named(Component):
+        PORTS = (inp(name, "1", 2.0),)
 
-        class Clash(Component):
-            PORTS = (inp(bad, "1"),)
+    c = Named(name="n")
+    assert c.u[getattr(c.U, name)] == 2.0
 
 
 def test_group_names_are_checked():
-    with pytest.raises(PortError, match="group 'index' has the name of a list attribute"):
-
-        class G1(Component):
-            PORTS = inp_group("index", ("a", "b"), "1")
-
     with pytest.raises(PortError, match="group 'q' has the name of a port"):
 
         class G2(Component):
@@ -114,7 +111,7 @@ def test_spec_is_frozen_and_shared_by_instances():
         a.spec.feedthrough["tau_hip"] = ()  # type: ignore[index]
     with pytest.raises(TypeError):
         a.ports["x"] = a.ports["F"]  # type: ignore[index]
-    assert type(a.u) is type(b.u) is a.spec.input_view
+    assert type(a.u) is type(b.u) is list and a.U is b.U is a.spec.U
     assert a.u is not b.u and a.p is not b.p
     # a subclass has its own spec
     class Leg2(Leg):
@@ -133,50 +130,45 @@ def test_an_instance_that_declares_its_own_ports_gets_its_own_spec():
     a = PerInstance("a", (inp("x", "m"),))
     b = PerInstance("b", (*inp_group("q", ("l", "r"), "rad"),))
     assert a.spec is not b.spec and a.spec is not PerInstance.describe()
-    assert b.u.q == (0.0, 0.0)
+    assert b.u[b.U.q] == [0.0, 0.0]
     with pytest.raises(PortError, match="component c: duplicate port names"):
         PerInstance("c", (inp("x", "m"), out("x", "m")))
 
 
-# ------------------------------------------------------------------- views
-def test_views_read_and_write_scalars_and_groups():
+# -------------------------------------------------------------- port maps
+def test_port_maps_place_scalars_and_groups():
     c = Leg(name="leg")
-    assert c.u.q_hip == 0.1 and c.u.F == 0.0
-    assert c.u.q == (0.1, 0.2)
-    c.u.q = (1.0, 2.0)
-    c.u.F = 3.0
-    assert c.u == [1.0, 2.0, 3.0]
-    c.y.tau_knee = 5.0
-    assert c.y == [0.0, 5.0] and c.y.tau == (0.0, 5.0)
-    c.y.tau = [7.0, 8.0]
-    assert c.y[0] == 7.0 and c.y[1] == 8.0 and len(c.y) == 2
-    c.y[:] = [1.0, 2.0]  # index access stays
-    assert c.y.tau == (1.0, 2.0)
-    with pytest.raises(PortError, match=r"component class Leg: output group tau: 2 values \('tau_hip', 'tau_knee'\)"):
-        c.y.tau = (1.0,)
-    assert len(c.y) == 2
+    u, y, U, Y = c.u, c.y, c.U, c.Y
+    assert (U.q_hip, U.q_knee, U.F, U.q) == (0, 1, 2, slice(0, 2))
+    assert (Y.tau_hip, Y.tau_knee, Y.tau) == (0, 1, slice(0, 2))
+    assert u[U.q_hip] == 0.1 and u[U.F] == 0.0 and u[U.q] == [0.1, 0.2]
+    u[U.q] = (1.0, 2.0)
+    u[U.F] = 3.0
+    assert u == [1.0, 2.0, 3.0]
+    y[Y.tau_knee] = 5.0
+    assert y == [0.0, 5.0] and y[Y.tau] == [0.0, 5.0]
     with pytest.raises(AttributeError):
-        c.y.tau_ankle = 1.0  # a typo is an error, not a new attribute
-    assert c.u.names == ("q_hip", "q_knee", "F")
+        U.tau_ankle  # a typo is an error  # noqa: B018
+    with pytest.raises(AttributeError, match="frozen"):
+        U.q_hip = 3
+    assert "q_hip=0" in repr(U)
 
 
-def test_a_one_member_group_reads_as_a_tuple():
+def test_a_one_member_group_is_a_one_element_slice():
     class One(Component):
         PORTS = (*inp_group("q", ("hip",), "rad", 0.5),)
 
-    assert One(name="o").u.q == (0.5,)
+    o = One(name="o")
+    assert o.u[o.U.q] == [0.5]
 
 
-def test_a_group_scattered_among_other_ports():
-    class Scattered(Component):
-        PORTS = (inp("q_hip", "rad", group="q"), inp("F", "N"), inp("q_knee", "rad", group="q"))
-
-    c = Scattered(name="s")
-    c.u.q = (1.0, 2.0)
-    assert c.u == [1.0, 0.0, 2.0] and c.u.q == (1.0, 2.0)
+def test_a_group_scattered_among_other_ports_is_refused():
+    with pytest.raises(PortError, match="the inputs of group q \\(q_hip, q_knee\\) are not declared together"):
+        class Scattered(Component):
+            PORTS = (inp("q_hip", "rad", group="q"), inp("F", "N"), inp("q_knee", "rad", group="q"))
 
 
-def test_views_copy_and_pickle_as_plain_lists():
+def test_values_are_plain_lists_that_copy_and_pickle():
     c = Leg(name="leg")
     for clone in (copy.copy(c.u), copy.deepcopy(c.u), pickle.loads(pickle.dumps(c.u))):
         assert type(clone) is list and clone == [0.1, 0.2, 0.0]
@@ -206,10 +198,10 @@ def test_bind_checks_lifecycle_and_period():
     with pytest.raises(StepError, match="component f: step size 0 ns must be positive"):
         c.bind(0)
     step = c.bind(1000)
-    c.u.u = 2.0
+    c.u[c.U.u] = 2.0
     step(0)
     step(1000)
-    assert c.time_ns == 2000 and c.y.y == 2.0
+    assert c.time_ns == 2000 and c.y[c.Y.y] == 2.0
     c.terminate()
     with pytest.raises(LifecycleError, match="component f: do_step called in state terminated"):
         step(2000)
@@ -222,9 +214,9 @@ def test_a_non_fixed_component_binds_at_any_period():
     c.set("k", 1.0)
     c.initialize(0)
     step = c.bind(250_000_000)
-    c.u.u = 1.0
+    c.u[c.U.u] = 1.0
     step(0)
-    assert c.y.y == 0.25 and c.time_ns == 250_000_000
+    assert c.y[c.Y.y] == 0.25 and c.time_ns == 250_000_000
 
 
 # ------------------------------------------------------------------ FAILED
@@ -246,7 +238,7 @@ class Flaky(Component):
     def _do_step(self, t_ns, dt_ns):
         if self.fail_in == "do_step" and t_ns + dt_ns == self.fail_at:
             raise ValueError(f"boom at {t_ns}")
-        self.y.y += 1.0
+        self.y[self.Y.y] += 1.0
 
     def _get_state(self):
         if self.fail_in == "get_state":
@@ -340,7 +332,7 @@ class Spy(Component):
     def _do_step(self, t_ns, dt_ns):
         code = sys._getframe(1).f_code
         self.callers.add((str(Path(code.co_filename).resolve()), code.co_name))
-        self.y.y = self.u.u + 1.0
+        self.y[self.Y.y] = self.u[self.U.u] + 1.0
 
 
 def test_the_master_steps_components_through_their_public_step():
@@ -352,7 +344,7 @@ def test_the_master_steps_components_through_their_public_step():
     info = Master(s).run(10_000_000)
     assert info.status == "completed"
     assert a.callers == b.callers == {(str(COMPONENT_PY), "step")}
-    assert b.y.y == 2.0
+    assert b.y[b.Y.y] == 2.0
     assert a.lifecycle is b.lifecycle is Lifecycle.TERMINATED
     source = Path(sys.modules["cosim.master.master"].__file__).read_text()
     assert "_do_step" not in source and ".time_ns =" not in source

@@ -13,7 +13,7 @@ port_literals = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(port_literals)
 
 FMUS = port_literals.ROOT / "fmus"
-#: shells already converted to named port views: they must stay at zero
+#: shells already converted to the port maps: they must stay at zero
 CONVERTED = ("examples.py",)
 
 
@@ -24,12 +24,12 @@ def test_the_finder_sees_literals_and_aliases(tmp_path):
         "    def _do_step(self, t, dt):\n"
         "        u, y = self.u, self.y\n"
         "        w = u\n"
-        "        y[0] = w[1] + self.u[-1] + u[i]\n"
+        "        y[0] = w[1] + self.u[-1] + u[i] + u[U.q] + y[j + 1]\n"
         "        self.y[:] = [1.0]\n"
         "        x = self.other[0] + self.u.q_hip\n"
     )
     texts = [t for _, t in port_literals.literal_subscripts(src)]
-    assert texts == ["y[0]", "w[1]", "self.u[-1]", "self.y[:]"]
+    assert texts == ["y[0]", "w[1]", "self.u[-1]", "y[j + 1]", "self.y[:]"]
 
 
 @pytest.mark.parametrize("module", CONVERTED)
