@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import twolink
 from .errors import ControllerParameterError
 from .tda import _check_waypoints, constrained_inverse
 
@@ -62,12 +63,18 @@ __all__ = [
 
 
 # --------------------------------------------------------------------- model
+_TABLE_I = twolink.TwoLinkParameters()  # Zhou 2021, Table I: the defaults below (inertia about the joint)
+
+
 @dataclass(frozen=True)
 class PlanarLegModel:
     """Analytic 2-link sagittal leg/robot (hip, knee), conventions of docs/conventions.md.
 
     Ankle: ``x = L1 sin q1 + L2 sin(q1 - q2)``, ``y = -L1 cos q1 - L2 cos(q1 - q2)``.
-    A stand-in for the Pinocchio model of the robot-plant issue.
+    A stand-in for the Pinocchio model of the robot-plant issue. The
+    kinematics is :mod:`controllers.twolink`'s; the defaults are its Table I
+    link data (:class:`~controllers.twolink.TwoLinkParameters`), with the
+    inertias moved to the centres of mass.
 
     Parameters
     ----------
@@ -83,15 +90,15 @@ class PlanarLegModel:
         g [m/s2].
     """
 
-    thigh_length: float = 0.390
-    shank_length: float = 0.464
-    thigh_mass: float = 2.582
-    shank_mass: float = 3.192
-    thigh_com: float = 0.328
-    shank_com: float = 0.355
-    thigh_inertia: float = 0.307 - 2.582 * 0.328**2
-    shank_inertia: float = 0.446 - 3.192 * 0.355**2
-    gravity: float = 9.81
+    thigh_length: float = _TABLE_I.L1
+    shank_length: float = _TABLE_I.L2
+    thigh_mass: float = _TABLE_I.m1
+    shank_mass: float = _TABLE_I.m2
+    thigh_com: float = _TABLE_I.lc1
+    shank_com: float = _TABLE_I.lc2
+    thigh_inertia: float = _TABLE_I.inertia_com[0]
+    shank_inertia: float = _TABLE_I.inertia_com[1]
+    gravity: float = _TABLE_I.g
 
     def __post_init__(self) -> None:
         for name in ("thigh_length", "shank_length", "thigh_mass", "shank_mass"):
@@ -105,38 +112,22 @@ class PlanarLegModel:
     _T = np.array([[1.0, 0.0], [1.0, -1.0]])
 
     def ankle_position(self, q: np.ndarray) -> np.ndarray:
-        """Ankle position in the hip frame [m] for joint angles q [rad]."""
-        l1, l2 = self.thigh_length, self.shank_length
-        a2 = q[0] - q[1]
-        return np.array([l1 * math.sin(q[0]) + l2 * math.sin(a2), -l1 * math.cos(q[0]) - l2 * math.cos(a2)])
+        """Ankle position in the hip frame [m] for joint angles q [rad] (:func:`controllers.twolink.ankle_point`)."""
+        return np.array(twolink.ankle_point(self.thigh_length, self.shank_length, q[0], q[1]))
 
     def inverse_kinematics(self, p: np.ndarray) -> np.ndarray:
-        """Joint angles [rad] (knee flexion >= 0) that put the ankle at p [m]."""
-        l1, l2 = self.thigh_length, self.shank_length
-        x, y = float(p[0]), float(p[1])
-        c = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-        q2 = math.acos(min(1.0, max(-1.0, c)))
-        # ankle direction angle from -y axis, minus the thigh-shank offset
-        phi = math.atan2(x, -y)
-        q1 = phi + math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
-        return np.array([q1, q2])
+        """Joint angles [rad] (knee flexion >= 0) that put the ankle at p [m]; out of reach: the straight leg."""
+        return np.array(twolink.inverse_kinematics(self.thigh_length, self.shank_length, float(p[0]), float(p[1])))
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """d(ankle)/dq [m/rad], shape (2, 2)."""
-        l1, l2 = self.thigh_length, self.shank_length
-        c1, s1 = math.cos(q[0]), math.sin(q[0])
-        c12, s12 = math.cos(q[0] - q[1]), math.sin(q[0] - q[1])
-        return np.array([[l1 * c1 + l2 * c12, -l2 * c12], [l1 * s1 + l2 * s12, -l2 * s12]])
+        j11, j12, j21, j22 = twolink.ankle_jacobian(self.thigh_length, self.shank_length, q[0], q[1])
+        return np.array([[j11, j12], [j21, j22]])
 
     def jacobian_derivative(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """dJ/dt [m/(rad.s)], shape (2, 2)."""
-        l1, l2 = self.thigh_length, self.shank_length
-        c1, s1 = math.cos(q[0]), math.sin(q[0])
-        c12, s12 = math.cos(q[0] - q[1]), math.sin(q[0] - q[1])
-        w1, w12 = qd[0], qd[0] - qd[1]
-        return np.array(
-            [[-l1 * s1 * w1 - l2 * s12 * w12, l2 * s12 * w12], [l1 * c1 * w1 + l2 * c12 * w12, -l2 * c12 * w12]]
-        )
+        d11, d12, d21, d22 = twolink.ankle_jacobian_dot(self.thigh_length, self.shank_length, q[0], q[1], qd[0], qd[1])
+        return np.array([[d11, d12], [d21, d22]])
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) [kg.m2], shape (2, 2)."""

@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import ControllerParameterError
-from .twolink import RobotModel, TwoLinkModel
+from .twolink import RobotModel, TwoLinkModel, ankle_from_trig
 
 __all__ = [
     "SampledPath",
@@ -629,14 +629,13 @@ class HybridController:
         qd0, qd1 = float(qd[0]), float(qd[1])
         two_link = self._two_link
         if two_link is not None:
-            # TwoLinkModel.ankle_position / ankle_jacobian / gravity / coriolis written out
-            # in Python floats: the same expressions, so the same IEEE results
+            # TwoLinkModel in Python floats: the sines serve the kinematics and the gravity
+            # below (TwoLinkModel.gravity / coriolis written out: the same expressions)
             L1, L2, g1c, g2c, beta = two_link
             q0, q1 = float(q[0]), float(q[1])
             t2 = q0 - q1
             c1, s1, c2, s2 = math.cos(q0), math.sin(q0), math.cos(t2), math.sin(t2)
-            px, py = L1 * s1 + L2 * s2, -L1 * c1 - L2 * c2
-            j00, j01, j10, j11 = L1 * c1 + L2 * c2, -L2 * c2, L1 * s1 + L2 * s2, -L2 * s2
+            px, py, j00, j01, j10, j11 = ankle_from_trig(L1, L2, c1, s1, c2, s2)
         else:
             pos = model.ankle_position(q)
             (j00, j01), (j10, j11) = model.ankle_jacobian(q).tolist()

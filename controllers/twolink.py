@@ -1,7 +1,13 @@
-"""Analytic planar 2-link (hip/knee) model of the leg robot.
+"""Analytic planar 2-link (hip/knee) model of the leg robot, and the two-link kinematics every module uses.
 
 A dependency-free stand-in for the Pinocchio model of the robot plant and,
-later, a cross-check for it. Frames and signs follow ``docs/conventions.md``:
+later, a cross-check for it. Its module functions (:func:`ankle_point`,
+:func:`ankle_jacobian`, :func:`ankle_point_jacobian`, :func:`ankle_from_trig`,
+:func:`ankle_jacobian_dot`, :func:`ankle_motion`, :func:`knee_cosine`,
+:func:`inverse_kinematics`, :func:`joint_motion`) are the scalar fast path:
+plain floats for the 800 Hz callers (controllers, the human leg, the
+component shells), with the link lengths as arguments so that the robot's
+links and the person's segments share them. Frames and signs follow ``docs/conventions.md``:
 hip frame H with x forward and y up; ``q_hip`` is the thigh angle from the
 downward vertical, flexion positive about +z; ``q_knee`` is the shank angle
 relative to the thigh, flexion positive about -z, so the shank's absolute
@@ -41,9 +47,295 @@ import numpy as np
 
 from .errors import ControllerParameterError
 
-__all__ = ["RobotModel", "TwoLinkParameters", "TwoLinkModel", "GRAVITY"]
+__all__ = [
+    "GRAVITY",
+    "RobotModel",
+    "TwoLinkParameters",
+    "TwoLinkModel",
+    "ankle_point",
+    "ankle_jacobian",
+    "ankle_from_trig",
+    "ankle_point_jacobian",
+    "ankle_jacobian_dot",
+    "ankle_motion",
+    "knee_cosine",
+    "inverse_kinematics",
+    "joint_motion",
+]
 
 GRAVITY = 9.81  # [m/s2]
+
+
+# ------------------------------------------------- scalar fast path (floats)
+# The kinematics of the two-link leg, written once. Plain Python floats in,
+# tuples of floats out, no arrays: these run on the 800 Hz paths (the hybrid
+# controller, the cuff-force mapping, the human leg's intention). Every other
+# module calls these instead of writing the formulas out, and the methods of
+# TwoLinkModel and controllers.htda.PlanarLegModel are built on them, so the
+# operation order below is the one all results depend on (the golden tests pin
+# it): change it and the numbers change.
+def ankle_point(l1: float, l2: float, q_hip: float, q_knee: float) -> tuple[float, float]:
+    """Ankle position in the hip frame H [m] (docs/conventions.md).
+
+    ``x = L1 sin q_hip + L2 sin(q_hip - q_knee)``,
+    ``y = -L1 cos q_hip - L2 cos(q_hip - q_knee)``.
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh (hip-knee) and shank (knee-ankle) lengths [m]. With ``l2`` the
+        distance of another point on the shank axis from the knee (a cuff),
+        the result is that point.
+    q_hip, q_knee : float
+        Joint angles [rad] (knee flexion positive).
+
+    Returns
+    -------
+    tuple of float
+        ``(x, y)`` [m].
+    """
+    t2 = q_hip - q_knee
+    return l1 * math.sin(q_hip) + l2 * math.sin(t2), -l1 * math.cos(q_hip) - l2 * math.cos(t2)
+
+
+def ankle_jacobian(l1: float, l2: float, q_hip: float, q_knee: float) -> tuple[float, float, float, float]:
+    """Ankle Jacobian d(x, y)/d(q_hip, q_knee) [m/rad], row by row.
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    q_hip, q_knee : float
+        Joint angles [rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(j11, j12, j21, j22)`` = ``(L1 c1 + L2 c12, -L2 c12, L1 s1 + L2 s12, -L2 s12)``
+        with ``c1 = cos q_hip``, ``c12 = cos(q_hip - q_knee)`` (s likewise).
+    """
+    t2 = q_hip - q_knee
+    c2, s2 = math.cos(t2), math.sin(t2)
+    return l1 * math.cos(q_hip) + l2 * c2, -l2 * c2, l1 * math.sin(q_hip) + l2 * s2, -l2 * s2
+
+
+def ankle_from_trig(
+    l1: float, l2: float, c1: float, s1: float, c12: float, s12: float
+) -> tuple[float, float, float, float, float, float]:
+    """Ankle point [m] and Jacobian [m/rad] from the link angles' cosines and sines.
+
+    For callers that need ``cos``/``sin`` of ``q_hip`` and ``q_hip - q_knee``
+    for other terms too (gravity, cuff torques) and form them once.
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    c1, s1 : float
+        ``cos q_hip``, ``sin q_hip`` [1].
+    c12, s12 : float
+        ``cos(q_hip - q_knee)``, ``sin(q_hip - q_knee)`` [1].
+
+    Returns
+    -------
+    tuple of float
+        ``(x, y, j11, j12, j21, j22)``, the same numbers as :func:`ankle_point`
+        and :func:`ankle_jacobian` (``x`` is ``j21``; ``-(L1 c1)`` is
+        ``(-L1) c1`` exactly).
+    """
+    l1c1, l2c2 = l1 * c1, l2 * c12
+    j21 = l1 * s1 + l2 * s12
+    return j21, -l1c1 - l2c2, l1c1 + l2c2, -l2c2, j21, -l2 * s12
+
+
+def ankle_point_jacobian(
+    l1: float, l2: float, q_hip: float, q_knee: float
+) -> tuple[float, float, float, float, float, float]:
+    """:func:`ankle_point` and :func:`ankle_jacobian` in one pass (one sine and cosine each).
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    q_hip, q_knee : float
+        Joint angles [rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(x, y, j11, j12, j21, j22)`` [m], [m/rad].
+    """
+    t2 = q_hip - q_knee
+    l1c1, l2c2 = l1 * math.cos(q_hip), l2 * math.cos(t2)
+    l2s2 = l2 * math.sin(t2)
+    j21 = l1 * math.sin(q_hip) + l2s2
+    return j21, -l1c1 - l2c2, l1c1 + l2c2, -l2c2, j21, -l2s2
+
+
+def ankle_jacobian_dot(
+    l1: float, l2: float, q_hip: float, q_knee: float, qd_hip: float, qd_knee: float
+) -> tuple[float, float, float, float]:
+    """Time derivative of the ankle Jacobian [m/(rad.s)], row by row.
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    q_hip, q_knee : float
+        Joint angles [rad].
+    qd_hip, qd_knee : float
+        Joint velocities [rad/s].
+
+    Returns
+    -------
+    tuple of float
+        ``(dj11, dj12, dj21, dj22)``.
+    """
+    t2 = q_hip - q_knee
+    w2 = qd_hip - qd_knee
+    c1, s1, c2, s2 = math.cos(q_hip), math.sin(q_hip), math.cos(t2), math.sin(t2)
+    return (
+        -l1 * s1 * qd_hip - l2 * s2 * w2,
+        l2 * s2 * w2,
+        l1 * c1 * qd_hip + l2 * c2 * w2,
+        -l2 * c2 * w2,
+    )
+
+
+def ankle_motion(
+    l1: float, l2: float, q_hip: float, q_knee: float, qd_hip: float, qd_knee: float, qdd_hip: float,
+    qdd_knee: float,
+) -> tuple[float, float, float, float, float, float]:
+    """Ankle position [m], velocity [m/s] and acceleration [m/s2] in H from the joint motion.
+
+    :func:`ankle_point` differentiated twice; the products shared between
+    lines are formed once (``(-L1) c1 = -(L1 c1)`` exactly).
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    q_hip, q_knee : float
+        Joint angles [rad].
+    qd_hip, qd_knee : float
+        Joint velocities [rad/s].
+    qdd_hip, qdd_knee : float
+        Joint accelerations [rad/s2].
+
+    Returns
+    -------
+    tuple of float
+        ``(x, y, vx, vy, ax, ay)``.
+    """
+    dh, ddh = qd_hip, qdd_hip
+    a = q_hip - q_knee
+    sh, ch, sa, ca = math.sin(q_hip), math.cos(q_hip), math.sin(a), math.cos(a)
+    l1sh, l1ch, l2sa, l2ca = l1 * sh, l1 * ch, l2 * sa, l2 * ca
+    da, dda = dh - qd_knee, ddh - qdd_knee
+    return (
+        l1sh + l2sa,
+        -l1ch - l2ca,
+        l1ch * dh + l2ca * da,
+        l1sh * dh + l2sa * da,
+        l1 * (ch * ddh - sh * dh * dh) + l2 * (ca * dda - sa * da * da),
+        l1 * (sh * ddh + ch * dh * dh) + l2 * (sa * dda + ca * da * da),
+    )
+
+
+def knee_cosine(l1: float, l2: float, x: float, y: float) -> float:
+    """``cos q_knee`` of the leg whose ankle is at (x, y) in H, by the law of cosines [1].
+
+    Not clamped: above 1 the point is beyond the leg's reach ``L1 + L2``,
+    below -1 nearer to the hip than ``|L1 - L2|``.
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    x, y : float
+        Ankle position in H [m].
+    """
+    return (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+
+
+def inverse_kinematics(
+    l1: float, l2: float, x: float, y: float, knee_flexed: bool = True, cos_knee: float | None = None
+) -> tuple[float, float]:
+    """Joint angles [rad] that put the ankle at (x, y) in H [m].
+
+    The knee cosine is clamped to [-1, 1]: a point out of reach gives the
+    straight (or folded) leg pointing at it. Callers for which that is an
+    error test :func:`knee_cosine` first and pass its value as ``cos_knee``.
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    x, y : float
+        Ankle position in H [m].
+    knee_flexed : bool
+        The solution with ``q_knee >= 0`` (default) or its mirror.
+    cos_knee : float or None
+        :func:`knee_cosine` of these arguments when the caller has it [1].
+
+    Returns
+    -------
+    tuple of float
+        ``(q_hip, q_knee)`` [rad].
+    """
+    c = (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2) if cos_knee is None else cos_knee
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    q_knee = math.acos(c)
+    if not knee_flexed:
+        q_knee = -q_knee
+    # direction of the hip-ankle line from -y towards +x, plus the angle by which the thigh leads it
+    return math.atan2(x, -y) + math.atan2(l2 * math.sin(q_knee), l1 + l2 * math.cos(q_knee)), q_knee
+
+
+def joint_motion(
+    l1: float, l2: float, x: float, y: float, vx: float, vy: float, ax: float, ay: float,
+    cos_knee: float | None = None,
+) -> tuple[float, float, float, float, float, float]:
+    """Joint angles [rad], velocities [rad/s] and accelerations [rad/s2] from the ankle's motion in H.
+
+    :func:`inverse_kinematics` (knee flexed) differentiated twice:
+    ``J qd = v`` and ``J qdd = a - Jd qd`` with J the ankle Jacobian at the
+    solution, ``det J = L1 L2 sin q_knee`` (singular with the knee straight).
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    x, y : float
+        Ankle position [m].
+    vx, vy : float
+        Ankle velocity [m/s].
+    ax, ay : float
+        Ankle acceleration [m/s2].
+    cos_knee : float or None
+        :func:`knee_cosine` of (x, y) when the caller has it [1].
+
+    Returns
+    -------
+    tuple of float
+        ``(q_hip, q_knee, qd_hip, qd_knee, qdd_hip, qdd_knee)``.
+    """
+    qh, qk = inverse_kinematics(l1, l2, x, y, True, cos_knee)
+    a = qh - qk
+    sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
+    l1sh, l1ch, l2sa, l2ca = l1 * sh, l1 * ch, l2 * sa, l2 * ca
+    j11, j12 = l1ch + l2ca, -l2ca
+    j21, j22 = l1sh + l2sa, -l2sa
+    inv_det = 1.0 / (j11 * j22 - j12 * j21)
+    dh = (j22 * vx - j12 * vy) * inv_det
+    dk = (j11 * vy - j21 * vx) * inv_det
+    da = dh - dk
+    bx = ax + l1sh * dh * dh + l2sa * da * da
+    by = ay - l1ch * dh * dh - l2ca * da * da
+    return qh, qk, dh, dk, (j22 * bx - j12 * by) * inv_det, (j11 * by - j21 * bx) * inv_det
 
 
 @runtime_checkable
@@ -189,35 +481,24 @@ class TwoLinkModel:
 
     # ----------------------------------------------------------- kinematics
     def ankle_position(self, q: np.ndarray) -> np.ndarray:
-        """Ankle position in H [m] (docs/conventions.md)."""
+        """Ankle position in H [m] (docs/conventions.md; :func:`ankle_point`)."""
         p = self.params
-        t2 = q[0] - q[1]
-        return np.array(
-            [p.L1 * math.sin(q[0]) + p.L2 * math.sin(t2), -p.L1 * math.cos(q[0]) - p.L2 * math.cos(t2)]
-        )
+        return np.array(ankle_point(p.L1, p.L2, q[0], q[1]))
 
     def ankle_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Ankle Jacobian [m/rad], d(ankle_x, ankle_y)/d(q_hip, q_knee)."""
+        """Ankle Jacobian [m/rad], d(ankle_x, ankle_y)/d(q_hip, q_knee) (:func:`ankle_jacobian`)."""
         p = self.params
-        t2 = q[0] - q[1]
-        c1, s1, c2, s2 = math.cos(q[0]), math.sin(q[0]), math.cos(t2), math.sin(t2)
-        return np.array([[p.L1 * c1 + p.L2 * c2, -p.L2 * c2], [p.L1 * s1 + p.L2 * s2, -p.L2 * s2]])
+        j11, j12, j21, j22 = ankle_jacobian(p.L1, p.L2, q[0], q[1])
+        return np.array([[j11, j12], [j21, j22]])
 
     def ankle_jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Time derivative of the ankle Jacobian [m/(rad.s)]."""
+        """Time derivative of the ankle Jacobian [m/(rad.s)] (:func:`ankle_jacobian_dot`)."""
         p = self.params
-        t2 = q[0] - q[1]
-        w2 = qd[0] - qd[1]
-        c1, s1, c2, s2 = math.cos(q[0]), math.sin(q[0]), math.cos(t2), math.sin(t2)
-        return np.array(
-            [
-                [-p.L1 * s1 * qd[0] - p.L2 * s2 * w2, p.L2 * s2 * w2],
-                [p.L1 * c1 * qd[0] + p.L2 * c2 * w2, -p.L2 * c2 * w2],
-            ]
-        )
+        d11, d12, d21, d22 = ankle_jacobian_dot(p.L1, p.L2, q[0], q[1], qd[0], qd[1])
+        return np.array([[d11, d12], [d21, d22]])
 
     def inverse_kinematics(self, ankle: np.ndarray, knee_flexed: bool = True) -> np.ndarray:
-        """Joint angles [rad] that put the ankle at ``ankle`` [m] in H.
+        """Joint angles [rad] that put the ankle at ``ankle`` [m] in H (:func:`inverse_kinematics`).
 
         Raises
         ------
@@ -226,15 +507,7 @@ class TwoLinkModel:
         """
         p = self.params
         x, y = float(ankle[0]), float(ankle[1])
-        r2 = x * x + y * y
-        c = (r2 - p.L1**2 - p.L2**2) / (2.0 * p.L1 * p.L2)
+        c = knee_cosine(p.L1, p.L2, x, y)
         if c > 1.0 + 1e-12 or c < -1.0 - 1e-12:
             raise ValueError(f"inverse_kinematics: ankle ({x:.4g}, {y:.4g}) m is out of reach")
-        q_knee = math.acos(max(-1.0, min(1.0, c)))
-        if not knee_flexed:
-            q_knee = -q_knee
-        # direction of the ankle from the hip, measured from -y towards +x
-        phi = math.atan2(x, -y)
-        # thigh leads the hip-ankle line by the angle opposite the shank
-        psi = math.atan2(p.L2 * math.sin(q_knee), p.L1 + p.L2 * math.cos(q_knee))
-        return np.array([phi + psi, q_knee])
+        return np.array(inverse_kinematics(p.L1, p.L2, x, y, knee_flexed, c))

@@ -1,10 +1,14 @@
-"""The analytic 2-link model: physical identities."""
+"""The analytic 2-link model: physical identities; the scalar kinematics every caller shares."""
+
+import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
 from controllers.errors import ControllerParameterError
+from controllers import twolink
+from controllers.htda import PlanarLegModel
 from controllers.twolink import RobotModel, TwoLinkModel, TwoLinkParameters
 
 RNG = np.random.default_rng(7)
@@ -116,3 +120,101 @@ def test_cross_check_against_pinocchio_model_of_the_llrr2_urdf():
         assert_allclose(ours.ankle_position(q), pin_model.ankle_position(q), atol=1e-9)
         assert_allclose(ours.ankle_jacobian(q), pin_model.ankle_jacobian(q), atol=1e-9)
         assert_allclose(ours.ankle_jacobian_dot(q, qd), pin_model.ankle_jacobian_dot(q, qd), atol=1e-8)
+
+
+# ----------------------------------------------- the scalar fast path (floats)
+def _angles(n=200):
+    return [tuple(float(v) for v in row) for row in RNG.uniform(-2.5, 2.5, size=(n, 6))]
+
+
+def test_scalar_kinematics_keep_the_operation_order_of_the_formulas():
+    # bit for bit: the expressions every former copy used (golden results depend on them)
+    l1, l2 = 0.390, 0.464
+    for qh, qk, _, _, _, _ in _angles():
+        t2 = qh - qk
+        c1, s1, c2, s2 = math.cos(qh), math.sin(qh), math.cos(t2), math.sin(t2)
+        point = (l1 * s1 + l2 * s2, -l1 * c1 - l2 * c2)
+        jac = (l1 * c1 + l2 * c2, -l2 * c2, l1 * s1 + l2 * s2, -l2 * s2)
+        assert twolink.ankle_point(l1, l2, qh, qk) == point
+        assert twolink.ankle_jacobian(l1, l2, qh, qk) == jac
+        assert twolink.ankle_point_jacobian(l1, l2, qh, qk) == point + jac
+        assert twolink.ankle_from_trig(l1, l2, c1, s1, c2, s2) == point + jac
+
+
+def test_scalar_kinematics_signs_of_zero_match_the_formulas():
+    for qh, qk in ((0.0, 0.0), (-0.0, 0.0), (0.0, -0.0), (math.pi / 2, math.pi / 2)):
+        t2 = qh - qk
+        ref = (0.39 * math.cos(qh) + 0.464 * math.cos(t2), -0.464 * math.cos(t2), 0.39 * math.sin(qh) + 0.464 * math.sin(t2),
+               -0.464 * math.sin(t2))
+        got = twolink.ankle_point_jacobian(0.39, 0.464, qh, qk)[2:]
+        assert [math.copysign(1.0, v) for v in got] == [math.copysign(1.0, v) for v in ref]
+
+
+def test_model_methods_are_the_scalar_functions():
+    model = TwoLinkModel()
+    leg = PlanarLegModel()
+    p = model.params
+    for qh, qk, wh, wk, _, _ in _angles(50):
+        q, qd = np.array([qh, qk]), np.array([wh, wk])
+        for m in (model.ankle_position, leg.ankle_position):
+            assert m(q).tolist() == list(twolink.ankle_point(p.L1, p.L2, qh, qk))
+        for m in (model.ankle_jacobian, leg.jacobian):
+            assert m(q).ravel().tolist() == list(twolink.ankle_jacobian(p.L1, p.L2, qh, qk))
+        for m in (model.ankle_jacobian_dot, leg.jacobian_derivative):
+            assert m(q, qd).ravel().tolist() == list(twolink.ankle_jacobian_dot(p.L1, p.L2, qh, qk, wh, wk))
+
+
+def test_planar_leg_model_defaults_are_table_i():
+    leg, p = PlanarLegModel(), TwoLinkParameters()
+    assert (leg.thigh_length, leg.shank_length, leg.thigh_mass, leg.shank_mass, leg.thigh_com, leg.shank_com) == (
+        p.L1, p.L2, p.m1, p.m2, p.lc1, p.lc2)
+    assert (leg.thigh_inertia, leg.shank_inertia) == p.inertia_com
+    assert_allclose((leg.thigh_inertia, leg.shank_inertia), (0.307 - 2.582 * 0.328**2, 0.446 - 3.192 * 0.355**2),
+                    rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("flexed", [True, False])
+def test_scalar_inverse_kinematics_round_trip(flexed):
+    l1, l2 = 0.390, 0.464
+    for qh, qk, _, _, _, _ in _angles(100):
+        qk = abs(qk) % 2.8 + 0.1
+        qk = qk if flexed else -qk
+        x, y = twolink.ankle_point(l1, l2, qh, qk)
+        assert abs(twolink.knee_cosine(l1, l2, x, y) - math.cos(qk)) < 1e-12
+        got = twolink.inverse_kinematics(l1, l2, x, y, knee_flexed=flexed)
+        assert_allclose(twolink.ankle_point(l1, l2, *got), (x, y), atol=1e-12)
+        assert_allclose(got[1], qk, atol=1e-7)
+
+
+def test_scalar_inverse_kinematics_clamps_out_of_reach():
+    # beyond reach: the straight leg pointing at the point; too near: the folded leg
+    assert twolink.knee_cosine(0.39, 0.464, 0.0, -1.0) > 1.0
+    assert_allclose(twolink.inverse_kinematics(0.39, 0.464, 1.0, 0.0), (math.pi / 2, 0.0), atol=1e-15)
+    assert twolink.inverse_kinematics(0.39, 0.464, 0.0, -0.01)[1] == math.pi
+    with pytest.raises(ValueError, match=r"ankle \(0, -1\) m is out of reach"):
+        TwoLinkModel().inverse_kinematics(np.array([0.0, -1.0]))
+
+
+def test_ankle_motion_and_joint_motion_are_inverse():
+    l1, l2 = 0.390, 0.464
+    for qh, qk, wh, wk, ah, ak in _angles(100):
+        qk = abs(qk) % 2.0 + 0.2  # flexed, away from the straight-knee singularity
+        motion = twolink.ankle_motion(l1, l2, qh, qk, wh, wk, ah, ak)
+        assert motion[:2] == twolink.ankle_point(l1, l2, qh, qk)
+        assert_allclose(twolink.joint_motion(l1, l2, *motion), (qh, qk, wh, wk, ah, ak), rtol=1e-9, atol=1e-9)
+
+
+def test_ankle_motion_is_the_derivative_of_the_point():
+    l1, l2, h = 0.390, 0.464, 1e-5
+    for qh, qk, wh, wk, ah, ak in _angles(30):
+        def at(t):
+            return twolink.ankle_motion(l1, l2, qh + wh * t + 0.5 * ah * t * t, qk + wk * t + 0.5 * ak * t * t,
+                                        wh + ah * t, wk + ak * t, ah, ak)
+
+        x0, xp, xm = at(0.0), at(h), at(-h)
+        assert_allclose(x0[2:4], [(xp[i] - xm[i]) / (2 * h) for i in (0, 1)], atol=1e-7)
+        assert_allclose(x0[4:6], [(xp[i] - xm[i]) / (2 * h) for i in (2, 3)], atol=1e-6)
+        jd = twolink.ankle_jacobian_dot(l1, l2, qh, qk, wh, wk)
+        j = twolink.ankle_jacobian(l1, l2, qh, qk)
+        acc = (j[0] * ah + j[1] * ak + jd[0] * wh + jd[1] * wk, j[2] * ah + j[3] * ak + jd[2] * wh + jd[3] * wk)
+        assert_allclose(x0[4:6], acc, atol=1e-12)
