@@ -51,6 +51,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from controllers import twolink
+
 from .errors import IntentionError, UnreachableAnkleError
 from .gait import TOE_OFF_PHASE, reference_gait
 from .neural import smoothstep
@@ -74,16 +76,14 @@ _NEVER = 1e9  # [s]
 
 
 def ankle_position(q_hip: float, q_knee: float, thigh_length: float, shank_length: float) -> tuple[float, float]:
-    """Ankle (x, y) in the hip frame H [m] (docs/conventions.md)."""
-    a = q_hip - q_knee
-    return (
-        thigh_length * math.sin(q_hip) + shank_length * math.sin(a),
-        -thigh_length * math.cos(q_hip) - shank_length * math.cos(a),
-    )
+    """Ankle (x, y) in the hip frame H [m] (docs/conventions.md; :func:`controllers.twolink.ankle_point`)."""
+    return twolink.ankle_point(thigh_length, shank_length, q_hip, q_knee)
 
 
 def inverse_kinematics(x: float, y: float, thigh_length: float, shank_length: float) -> tuple[float, float]:
     """Hip and knee angle [rad] that put the ankle at (x, y) in H [m], knee flexed (q_knee >= 0).
+
+    :func:`controllers.twolink.inverse_kinematics` with the leg's limits.
 
     Raises
     ------
@@ -92,23 +92,27 @@ def inverse_kinematics(x: float, y: float, thigh_length: float, shank_length: fl
         flexion than :data:`KNEE_FLEXION_LIMIT`.
     """
     l1, l2 = thigh_length, shank_length
-    d2 = x * x + y * y
-    c = (d2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+    c = twolink.knee_cosine(l1, l2, x, y)
+    _check_knee_cosine(x, y, l1, l2, c)
+    q_hip, q_knee = twolink.inverse_kinematics(l1, l2, x, y, True, c)
+    if q_knee > KNEE_FLEXION_LIMIT:
+        _raise_knee_limit(x, y, q_knee)
+    return q_hip, q_knee
+
+
+def _check_knee_cosine(x: float, y: float, l1: float, l2: float, c: float) -> None:
     if c > 1.0 + 1e-12:
         raise UnreachableAnkleError(
-            f"ankle position ({x:.4f}, {y:.4f}) m is {math.sqrt(d2):.4f} m from the hip, beyond the leg's "
+            f"ankle position ({x:.4f}, {y:.4f}) m is {math.sqrt(x * x + y * y):.4f} m from the hip, beyond the leg's "
             f"reach L1 + L2 = {l1 + l2:.4f} m"
         )
-    c = min(1.0, c)
-    q_knee = math.acos(c)
-    if q_knee > KNEE_FLEXION_LIMIT:
-        raise UnreachableAnkleError(
-            f"ankle position ({x:.4f}, {y:.4f}) m needs knee flexion {math.degrees(q_knee):.1f} deg, beyond the "
-            f"{math.degrees(KNEE_FLEXION_LIMIT):.0f} deg range"
-        )
-    alpha = math.atan2(x, -y)  # angle of the hip-ankle line from the downward vertical
-    q_hip = alpha + math.atan2(l2 * math.sin(q_knee), l1 + l2 * math.cos(q_knee))
-    return q_hip, q_knee
+
+
+def _raise_knee_limit(x: float, y: float, q_knee: float) -> None:
+    raise UnreachableAnkleError(
+        f"ankle position ({x:.4f}, {y:.4f}) m needs knee flexion {math.degrees(q_knee):.1f} deg, beyond the "
+        f"{math.degrees(KNEE_FLEXION_LIMIT):.0f} deg range"
+    )
 
 
 @dataclass(frozen=True)
@@ -252,7 +256,7 @@ class Intention:
     # ------------------------------------------------------------ set-up
     def _reference_ankle(self, s: float) -> tuple[float, float]:
         r = reference_gait(s)
-        return ankle_position(r[0], r[1], self._l1, self._l2)
+        return twolink.ankle_point(self._l1, self._l2, r[0], r[1])
 
     def _obstacle_phase(self, x_obstacle: float) -> float:
         n = 400
@@ -313,7 +317,7 @@ class Intention:
         r = reference_gait(s)
         if weight == 0.0:
             return r[0], r[1]
-        x, y = ankle_position(r[0], r[1], self._l1, self._l2)
+        x, y = twolink.ankle_point(self._l1, self._l2, r[0], r[1])
         if self.p.kind == OBSTACLE:
             if s < TOE_OFF_PHASE:
                 return r[0], r[1]
@@ -444,21 +448,8 @@ class Intention:
         l1, l2 = self._l1, self._l2
         w = self._inv_t
         w2 = w * w
-        qh, qk = r[0], r[1]
-        dh, dk, ddh, ddk = r[2] * w, r[3] * w, r[4] * w2, r[5] * w2
-        # reference ankle path and its time derivatives: forward kinematics
-        # (ankle_position) differentiated twice
-        # (products shared between lines are formed once: (-l1) ch = -(l1 ch) exactly)
-        a = qh - qk
-        sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
-        l1sh, l1ch, l2sa, l2ca = l1 * sh, l1 * ch, l2 * sa, l2 * ca
-        x = l1sh + l2sa
-        y = -l1ch - l2ca
-        da, dda = dh - dk, ddh - ddk
-        xd = l1ch * dh + l2ca * da
-        yd = l1sh * dh + l2sa * da
-        xdd = l1 * (ch * ddh - sh * dh * dh) + l2 * (ca * dda - sa * da * da)
-        ydd = l1 * (sh * ddh + ch * dh * dh) + l2 * (sa * dda + ca * da * da)
+        # reference ankle path and its time derivatives
+        x, y, xd, yd, xdd, ydd = twolink.ankle_motion(l1, l2, r[0], r[1], r[2] * w, r[3] * w, r[4] * w2, r[5] * w2)
         if self._kind == OBSTACLE:
             sp = self._peak_phase
             span = (sp - TOE_OFF_PHASE) if s < sp else (1.0 - sp)
@@ -493,33 +484,15 @@ class Intention:
             yd = -dd * cb + dsb_bd
             xdd = ddd * sb + two_dd * cb * bd - dsb_bd * bd + dcb * bdd
             ydd = -ddd * cb + two_dd * sb * bd + dcb_bd * bd + dsb * bdd
-        # inverse_kinematics(x, y, l1, l2), inlined (the same numbers); it raises the errors
-        c = (x * x + y * y - self._l1_sq - self._l2_sq) / self._two_l1_l2
+        # inverse_kinematics(x, y, l1, l2) differentiated twice; the same checks
+        c = (x * x + y * y - self._l1_sq - self._l2_sq) / self._two_l1_l2  # twolink.knee_cosine
         if c > 1.0 + 1e-12:
-            inverse_kinematics(x, y, l1, l2)
-        if not c <= 1.0:  # = min(1.0, c)
-            c = 1.0
-        qk = math.acos(c)
+            _check_knee_cosine(x, y, l1, l2, c)
+        qh, qk, dh, dk, ddh, ddk = twolink.joint_motion(l1, l2, x, y, xd, yd, xdd, ydd, c)
         if qk > KNEE_FLEXION_LIMIT:
-            inverse_kinematics(x, y, l1, l2)
-        qh = math.atan2(x, -y) + math.atan2(l2 * math.sin(qk), l1 + l2 * math.cos(qk))
-        # inverse kinematics differentiated: J q' = p', J q'' = p'' - (J' q'),
-        # J the forward-kinematics Jacobian at the solution, det J = l1 l2 sin(q_knee)
-        a = qh - qk
-        sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
-        l1sh, l1ch, l2sa, l2ca = l1 * sh, l1 * ch, l2 * sa, l2 * ca
-        j11, j12 = l1ch + l2ca, -l2ca
-        j21, j22 = l1sh + l2sa, -l2sa
-        inv_det = 1.0 / (j11 * j22 - j12 * j21)
-        dh = (j22 * xd - j12 * yd) * inv_det
-        dk = (j11 * yd - j21 * xd) * inv_det
-        da = dh - dk
-        bx = xdd + l1sh * dh * dh + l2sa * da * da
-        by = ydd - l1ch * dh * dh - l2ca * da * da
-        ddh = (j22 * bx - j12 * by) * inv_det
-        ddk = (j11 * by - j21 * bx) * inv_det
+            _raise_knee_limit(x, y, qk)
         return qh, qk, dh, dk, ddh, ddk
 
     def ankle(self, q_hip: float, q_knee: float) -> tuple[float, float]:
         """Ankle (x, y) in H [m] for the given angles and this leg's lengths."""
-        return ankle_position(q_hip, q_knee, self._l1, self._l2)
+        return twolink.ankle_point(self._l1, self._l2, q_hip, q_knee)

@@ -47,11 +47,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from controllers.twolink import ankle_point
+
 from .anthropometry import REFERENCE_HEIGHT, REFERENCE_MASS, LegSegments, leg_segments
 from .dynamics import LegDynamics
 from .errors import NeuralParameterError
 from .impairments import HEALTHY, Impairments
-from .intention import Intention, IntentionParameters, ankle_position
+from .intention import Intention, IntentionParameters
 from .muscles import (
     FL_C,
     FL_WIDTH,
@@ -541,4 +543,4 @@ class HumanLegModel:
         self.time += dt
         self._torques(q_hip + qd_hip * dt, q_knee + qd_knee * dt)
         qi = self.intended = self.intention.evaluate(self.time)
-        self.ankle_intended = ankle_position(qi[0], qi[1], self._l1, self._l2)
+        self.ankle_intended = ankle_point(self._l1, self._l2, qi[0], qi[1])

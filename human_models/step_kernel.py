@@ -45,6 +45,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Callable
 
+from controllers.twolink import ankle_point
+
 from .muscles import (
     _ECC,
     _ECC_NUM,
@@ -499,10 +501,7 @@ def kernel_source(leg: HumanLegModel) -> str:
     s("leg.tau_knee = tk")
     s("# section: intention")
     s("qi = leg.intended = leg.intention.evaluate(t)")
-    s("qh = qi[0]")
-    s("qa = qh - qi[1]")
-    l1, l2 = leg._l1, leg._l2
-    s(f"leg.ankle_intended = ({_lit(l1)} * sin(qh) + {_lit(l2)} * sin(qa), {_lit(-l1)} * cos(qh) - {_lit(l2)} * cos(qa))")
+    s(f"leg.ankle_intended = ankle_point({_lit(leg._l1)}, {_lit(leg._l2)}, qi[0], qi[1])")
     s("# section: end")
     s.dedent()
     return "\n".join(s.lines) + "\n"
@@ -530,6 +529,7 @@ def build_step_kernel(leg: HumanLegModel) -> Callable[..., None]:
             "cos": math.cos,
             "inf": math.inf,
             "exact_line_search": _exact_line_search,
+            "ankle_point": ankle_point,
         }
         exec(compile(src, "<human_models.step_kernel>", "exec"), namespace)
         fn = namespace["step"]
