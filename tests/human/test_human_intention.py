@@ -53,6 +53,9 @@ def test_unreachable_ankle_positions_raise():
         inverse_kinematics(0.5, -0.8, L1, L2)
     with pytest.raises(UnreachableAnkleError, match="needs knee flexion .* beyond the 140 deg range"):
         inverse_kinematics(0.0, -0.2, L1, L2)
+    # nearer the hip than |L1 - L2|: the folded leg, 180 deg of flexion
+    with pytest.raises(UnreachableAnkleError, match="needs knee flexion 180.0 deg"):
+        inverse_kinematics(0.0, -0.5 * abs(L1 - L2), L1, L2)
 
 
 def _stride(intention, t0, period, n=400):
