@@ -7,6 +7,11 @@ One URDF per robot is the single source for the Exudyn plant
 * ``llrr2.urdf``: the 2-DoF hip/knee robot of the HTDA paper;
 * ``wllrr4.urdf``: the bilateral 4-joint exoskeleton of the TD-MACCS paper.
 
+:func:`two_link_data` reads one leg of a robot as the link data of the
+analytic two-link model (:class:`controllers.twolink.TwoLinkParameters`), so
+the controllers and the component defaults take the link masses, lengths,
+centres of mass and inertias from the URDF instead of retyping them.
+
 :func:`load_robot` parses and validates a file into a
 :class:`RobotDescription` (planar chains of revolute joints about +-z, fixed
 frames for braces and ankles). Every problem raises :class:`URDFError`, a
@@ -20,8 +25,11 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from decimal import Decimal
+from functools import lru_cache
 from pathlib import Path
 
+from controllers.twolink import TwoLinkParameters
 from cosim.errors import ParameterError
 
 __all__ = [
@@ -35,6 +43,7 @@ __all__ = [
     "urdf_text",
     "parse_urdf",
     "load_robot",
+    "two_link_data",
 ]
 
 ROBOT_DIR = Path(__file__).resolve().parent
@@ -428,3 +437,73 @@ def _positive_definite(t) -> bool:
         + t[0][2] * (t[0][1] * t[1][2] - b * t[0][2])
     )
     return d1 > 0.0 and d2 > 0.0 and d3 > 0.0
+
+
+def _joint_inertia(izz: float, mass: float, com: float) -> float:
+    # izz + m c^2 in exact decimal arithmetic on the numbers as written (the
+    # shortest repr of each double), rounded once: the URDF stores the COM
+    # inertia I - m c^2 of a table's I about the joint, and this gives the
+    # table's I back exactly (0.029218112 + 2.582 * 0.328^2 = 0.307, where
+    # binary floating point gives 0.30700000000000005)
+    return float(Decimal(repr(izz)) + Decimal(repr(mass)) * Decimal(repr(com)) ** 2)
+
+
+@lru_cache(maxsize=16)
+def two_link_data(robot: str = "llrr2", side: str = "") -> TwoLinkParameters:
+    """One leg of a robot as the link data of the analytic two-link model.
+
+    Parameters
+    ----------
+    robot : str
+        Shipped robot name (``llrr2``, ``wllrr4``) or URDF file path.
+    side : str
+        Joint-name suffix of the leg: ``""`` for llrr2, ``"_l"`` or ``"_r"``
+        for wllrr4.
+
+    Returns
+    -------
+    controllers.twolink.TwoLinkParameters
+        ``m1, m2`` [kg] the thigh and calf link masses; ``L1`` [m] the hip-knee
+        distance (knee joint origin), ``L2`` [m] the knee-ankle distance (the
+        ``ankle`` frame); ``lc1, lc2`` [m] the centres of mass along the
+        links from the proximal joints; ``I1, I2`` [kg.m2] the link inertias
+        about the proximal joints (``inertia_about="joint"``), the URDF's
+        ``izz`` about the centre of mass moved by ``m lc^2``; gravity the
+        model's default. For llrr2 these are Zhou 2021, Table I.
+
+    Raises
+    ------
+    URDFError
+        The robot has no hip/knee joints and ankle frame of that side, the
+        knee does not hang from the thigh, or a centre of mass lies off its
+        link's axis (the two-link model has none off the axis).
+    """
+    r = load_robot(robot)
+    hip, knee = r.joint("hip" + side), r.joint("knee" + side)
+    if hip.parent != r.base:
+        raise URDFError(f'{r.where("joint", hip.name)}: parent {hip.parent!r} is not the base {r.base!r}')
+    if knee.parent != hip.child:
+        raise URDFError(f'{r.where("joint", knee.name)}: parent {knee.parent!r} is not the thigh {hip.child!r}')
+    ankle = r.frame("ankle" + side)
+    if ankle.link != knee.child:
+        raise URDFError(f'{r.where("link", ankle.name)}: must be fixed to the calf {knee.child!r}')
+    data = []
+    for link, end in ((hip.child, knee.origin), (knee.child, ankle.position)):
+        length = math.hypot(end[0], end[1])
+        if not length > 0.0:
+            raise URDFError(f'{r.where("link", link)}: zero length (its distal joint or frame is at its origin)')
+        ux, uy = end[0] / length, end[1] / length
+        spec = r.links[link]
+        along = spec.com[0] * ux + spec.com[1] * uy
+        off = spec.com[0] * uy - spec.com[1] * ux
+        if abs(off) > 1e-9 * length:
+            raise URDFError(
+                f'{r.where("link", link)}: centre of mass {spec.com[:2]} m is {off:.6g} m off the link axis '
+                "(the two-link model needs it on the axis)"
+            )
+        data.append((spec.mass, length, along, _joint_inertia(spec.izz, spec.mass, along)))
+    (m1, l1, c1, i1), (m2, l2, c2, i2) = data
+    try:
+        return TwoLinkParameters(m1=m1, m2=m2, L1=l1, L2=l2, lc1=c1, lc2=c2, I1=i1, I2=i2, inertia_about="joint")
+    except ValueError as exc:
+        raise URDFError(f"URDF {r.source}: two-link data of side {side or '(single)'}: {exc}") from exc

@@ -10,7 +10,8 @@ from numpy.testing import assert_allclose
 
 from cosim.errors import ParameterError
 from fmus.plant import LegPlant, LegPlantConfig, LLRR2HumanPlant, winter_segments
-from fmus.robots import URDFError, load_robot, parse_urdf, urdf_path, urdf_text
+from controllers.twolink import TwoLinkModel, TwoLinkParameters
+from fmus.robots import URDFError, load_robot, parse_urdf, two_link_data, urdf_path, urdf_text
 
 
 def test_plant_urdf_llrr2_matches_table_i():
@@ -28,6 +29,36 @@ def test_plant_urdf_llrr2_matches_table_i():
     assert_allclose(thigh.izz + thigh.mass * thigh.com[1] ** 2, 0.307, rtol=1e-9)
     assert_allclose(calf.izz + calf.mass * calf.com[1] ** 2, 0.446, rtol=1e-9)
     assert {"thigh_brace", "calf_brace", "ankle"} <= set(r.frames)
+
+
+def test_two_link_data_of_llrr2_is_table_i():
+    # Zhou 2021, Table I to the URDF's precision (3 decimals; izz has 9, so the
+    # inertia about the joint is good to 5e-10)
+    d = two_link_data("llrr2")
+    assert_allclose([d.m1, d.L1, d.lc1, d.m2, d.L2, d.lc2], [2.582, 0.390, 0.328, 3.192, 0.464, 0.355], rtol=0,
+                    atol=5e-4)
+    assert_allclose([d.I1, d.I2], [0.307, 0.446], rtol=0, atol=5e-10)
+    assert d.inertia_about == "joint"
+    # and it is exactly the analytic model's default: one fact, the controllers' copy checked against the URDF
+    assert d == TwoLinkParameters()
+
+
+def test_two_link_data_of_wllrr4_sides_agree_and_match_the_links():
+    r = load_robot("wllrr4")
+    left, right = two_link_data("wllrr4", "_l"), two_link_data("wllrr4", "_r")
+    assert left == right
+    thigh = r.links["thigh_l"]
+    assert_allclose([left.m1, left.L1, left.lc1], [thigh.mass, r.link_length("thigh_l"), -thigh.com[1]], rtol=1e-15)
+    assert_allclose(TwoLinkModel(left).params.inertia_com[0], thigh.izz, rtol=1e-12)
+
+
+def test_two_link_data_errors_name_the_file_and_element(tmp_path):
+    with pytest.raises(URDFError, match=r"URDF wllrr4\.urdf: no revolute joint 'hip' \(known: hip_l"):
+        two_link_data("wllrr4")
+    bad = tmp_path / "offaxis.urdf"
+    bad.write_text(urdf_text("llrr2").replace('<origin xyz="0 -0.355 0"', '<origin xyz="0.02 -0.355 0"'))
+    with pytest.raises(URDFError, match=r'URDF offaxis\.urdf: <link name="calf">: centre of mass .* off the link axis'):
+        two_link_data(str(bad))
 
 
 def test_plant_urdf_wllrr4_has_four_joints_in_paper_order():
