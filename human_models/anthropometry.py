@@ -13,12 +13,17 @@ shank + foot   0.061        0.246 (shank)    0.606               0.416
 
 The thigh length is greater trochanter to femoral condyles (0.530 H - 0.285 H)
 and the shank length femoral condyles to medial malleolus (0.285 H - 0.039 H),
-so the two-link leg ends at the ankle; the "leg and foot" row of the table
+so the two-link leg ends at the ankle, 0.039 H above the sole (the plant's
+foot contact point below the ankle); the "leg and foot" row of the table
 gives the mass, COM and radius of gyration of shank and foot together, all as
 fractions of the shank length. The foot is rigidly attached at neutral ankle.
 
 The plant's human segments must use :func:`leg_segments` so that the plant and
-the muscle model see the same leg. Muscle lengths and moment arms are scaled
+the muscle model see the same leg. An exoskeleton adjusted to its user has
+its joints on the user's: the segment lengths are then the user's measured
+(or the robot's adjusted) lengths, passed as ``thigh_length`` and
+``shank_length``; masses stay fractions of body mass and the centres of mass
+and radii of gyration fractions of the segment lengths. Muscle lengths and moment arms are scaled
 from the Geyer and Herr (2010) reference body (1.80 m, 80 kg) by the segment
 length ratio (:func:`length_scale`), and maximum forces by the body-mass ratio
 (:func:`force_scale`): isometric strength proportional to body mass, the usual
@@ -63,6 +68,7 @@ _THIGH = (0.100, 0.433, 0.323)
 _LEG_AND_FOOT = (0.061, 0.606, 0.416)
 _THIGH_LENGTH = 0.530 - 0.285  # [1] of height, Winter 2009 Fig. 4.1
 _SHANK_LENGTH = 0.285 - 0.039  # [1] of height
+_ANKLE_HEIGHT = 0.039  # [1] of height, Winter 2009 Fig. 4.1: ankle (medial malleolus) above the sole
 
 
 @dataclass(frozen=True)
@@ -100,12 +106,17 @@ class LegSegments:
     thigh : Segment
     shank_foot : Segment
         Shank with the foot attached; ``length`` is the knee-ankle length [m].
+    ankle_height : float
+        Height of the ankle above the sole, 0.039 H [m]: the distance from
+        the ankle to the foot's contact point along the shank axis with the
+        foot at neutral (the plant's ``foot_offset``).
     """
 
     height: float
     mass: float
     thigh: Segment
     shank_foot: Segment
+    ankle_height: float = 0.0
 
 
 def check_body(height: float, mass: float) -> None:
@@ -125,7 +136,9 @@ def _segment(fractions: tuple[float, float, float], length: float, body_mass: fl
     return Segment(mass=m, length=length, com=com_fraction * length, inertia=m * (gyration_fraction * length) ** 2)
 
 
-def leg_segments(height: float, mass: float) -> LegSegments:
+def leg_segments(
+    height: float, mass: float, thigh_length: float | None = None, shank_length: float | None = None
+) -> LegSegments:
     """Thigh and shank+foot mass [kg], length [m], COM from the proximal joint [m] and inertia about the COM [kg.m2].
 
     Parameters
@@ -134,6 +147,11 @@ def leg_segments(height: float, mass: float) -> LegSegments:
         Body height [m], within :data:`HEIGHT_RANGE`.
     mass : float
         Body mass [kg], within :data:`MASS_RANGE`.
+    thigh_length, shank_length : float or None
+        Hip-knee and knee-ankle lengths [m] when they are known (measured, or
+        those of an exoskeleton adjusted to the user); None: Winter's
+        fractions of ``height`` (0.245 H, 0.246 H). The COM and the radius of
+        gyration scale with the length used, the masses with ``mass``.
 
     Returns
     -------
@@ -142,13 +160,24 @@ def leg_segments(height: float, mass: float) -> LegSegments:
     Raises
     ------
     AnthropometryError
-        Height or mass outside the human range.
+        Height or mass outside the human range, or a given length that is
+        not positive.
     """
     check_body(height, mass)
     h, m = float(height), float(mass)
-    thigh = _segment(_THIGH, _THIGH_LENGTH * h, m)  # Winter 2009, Table 4.1
-    shank_foot = _segment(_LEG_AND_FOOT, _SHANK_LENGTH * h, m)  # Winter 2009, Table 4.1 "leg and foot"
-    return LegSegments(height=h, mass=m, thigh=thigh, shank_foot=shank_foot)
+    lengths = []
+    for name, given, fraction in (("thigh_length", thigh_length, _THIGH_LENGTH), ("shank_length", shank_length,
+                                                                                  _SHANK_LENGTH)):
+        if given is None:
+            lengths.append(fraction * h)
+            continue
+        v = float(given)
+        if not (math.isfinite(v) and v > 0.0):
+            raise AnthropometryError(f"leg segments: {name} = {given!r} m must be positive")
+        lengths.append(v)
+    thigh = _segment(_THIGH, lengths[0], m)  # Winter 2009, Table 4.1
+    shank_foot = _segment(_LEG_AND_FOOT, lengths[1], m)  # Winter 2009, Table 4.1 "leg and foot"
+    return LegSegments(height=h, mass=m, thigh=thigh, shank_foot=shank_foot, ankle_height=_ANKLE_HEIGHT * h)
 
 
 def length_scale(height: float) -> float:

@@ -20,6 +20,25 @@ def test_winter_fractions_for_the_reference_body():
     assert_allclose(sh.inertia, 0.061 * 80 * (0.416 * 0.246 * 1.8) ** 2, rtol=1e-12)
 
 
+def test_ankle_height_and_given_segment_lengths():
+    seg = leg_segments(1.75, 75.0, thigh_length=0.39, shank_length=0.464)
+    assert seg.ankle_height == 0.039 * 1.75
+    th, sh = seg.thigh, seg.shank_foot
+    # the lengths given, the masses from body mass, COM and gyration from the lengths (Winter 2009, Table 4.1)
+    assert (th.length, sh.length, th.mass, sh.mass) == (0.39, 0.464, 0.100 * 75.0, 0.061 * 75.0)
+    assert (th.com, sh.com) == (0.433 * 0.39, 0.606 * 0.464)
+    assert (th.inertia, sh.inertia) == (7.5 * (0.323 * 0.39) ** 2, 0.061 * 75.0 * (0.416 * 0.464) ** 2)
+    only_thigh = leg_segments(1.75, 75.0, thigh_length=0.39)
+    assert only_thigh.shank_foot == leg_segments(1.75, 75.0).shank_foot
+    assert only_thigh.thigh == th
+
+
+@pytest.mark.parametrize("key,value", [("thigh_length", 0.0), ("shank_length", -0.4), ("shank_length", float("nan"))])
+def test_bad_segment_length_is_rejected(key, value):
+    with pytest.raises(AnthropometryError, match=f"leg segments: {key} = {value!r} m must be positive"):
+        leg_segments(1.75, 75.0, **{key: value})
+
+
 def test_scales():
     assert_allclose(length_scale(1.62), 0.9, rtol=1e-12)
     assert_allclose(force_scale(60.0), 0.75, rtol=1e-12)
