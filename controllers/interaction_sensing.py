@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ControllerParameterError
-from .twolink import TwoLinkParameters, ankle_from_trig
+from .twolink import TwoLinkParameters, ankle_jacobian_from_trig
 
 __all__ = ["CuffGeometry", "interaction_from_cuffs", "interaction_from_cuff_forces"]
 
@@ -120,7 +120,7 @@ def interaction_from_cuff_forces(
     tau_hip = dt * (c1 * f_thigh_x + s1 * f_thigh_y) + (L1 * c1 + dc * c12) * f_calf_x + (L1 * s1 + dc * s12) * f_calf_y
     tau_knee = -dc * (c12 * f_calf_x + s12 * f_calf_y)
     # F = J (J^T J + lambda^2 I)^-1 tau, the 2x2 solve written out (this runs at 800 Hz)
-    _, _, j00, j01, j10, j11 = ankle_from_trig(L1, L2, c1, s1, c12, s12)
+    j00, j01, j10, j11 = ankle_jacobian_from_trig(L1, L2, c1, s1, c12, s12)
     lam2 = geo.damping * geo.damping
     a00 = j00 * j00 + j10 * j10 + lam2
     a01 = j00 * j01 + j10 * j11

@@ -3,6 +3,7 @@
 A dependency-free stand-in for the Pinocchio model of the robot plant and,
 later, a cross-check for it. Its module functions (:func:`ankle_point`,
 :func:`ankle_jacobian`, :func:`ankle_point_jacobian`, :func:`ankle_from_trig`,
+:func:`ankle_jacobian_from_trig`,
 :func:`ankle_jacobian_dot`, :func:`ankle_motion`, :func:`knee_cosine`,
 :func:`inverse_kinematics`, :func:`joint_motion`) are the scalar fast path:
 plain floats for the 800 Hz callers (controllers, the human leg, the
@@ -55,6 +56,7 @@ __all__ = [
     "ankle_point",
     "ankle_jacobian",
     "ankle_from_trig",
+    "ankle_jacobian_from_trig",
     "ankle_point_jacobian",
     "ankle_jacobian_dot",
     "ankle_motion",
@@ -143,9 +145,32 @@ def ankle_from_trig(
         and :func:`ankle_jacobian` (``x`` is ``j21``; ``-(L1 c1)`` is
         ``(-L1) c1`` exactly).
     """
-    l1c1, l2c2 = l1 * c1, l2 * c12
-    j21 = l1 * s1 + l2 * s12
-    return j21, -l1c1 - l2c2, l1c1 + l2c2, -l2c2, j21, -l2 * s12
+    l1c1, l2c2, l2s2 = l1 * c1, l2 * c12, l2 * s12
+    j21 = l1 * s1 + l2s2
+    return j21, -l1c1 - l2c2, l1c1 + l2c2, -l2c2, j21, -l2s2
+
+
+def ankle_jacobian_from_trig(
+    l1: float, l2: float, c1: float, s1: float, c12: float, s12: float
+) -> tuple[float, float, float, float]:
+    """:func:`ankle_jacobian` [m/rad] from the link angles' cosines and sines (see :func:`ankle_from_trig`).
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Thigh and shank lengths [m].
+    c1, s1 : float
+        ``cos q_hip``, ``sin q_hip`` [1].
+    c12, s12 : float
+        ``cos(q_hip - q_knee)``, ``sin(q_hip - q_knee)`` [1].
+
+    Returns
+    -------
+    tuple of float
+        ``(j11, j12, j21, j22)``.
+    """
+    l2c2, l2s2 = l2 * c12, l2 * s12
+    return l1 * c1 + l2c2, -l2c2, l1 * s1 + l2s2, -l2s2
 
 
 def ankle_point_jacobian(
@@ -323,7 +348,15 @@ def joint_motion(
     tuple of float
         ``(q_hip, q_knee, qd_hip, qd_knee, qdd_hip, qdd_knee)``.
     """
-    qh, qk = inverse_kinematics(l1, l2, x, y, True, cos_knee)
+    # inverse_kinematics(l1, l2, x, y, True, cos_knee) written out: one call less on the 800 Hz path
+    # (the test pins the two to the same numbers)
+    c = (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2) if cos_knee is None else cos_knee
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    qk = math.acos(c)
+    qh = math.atan2(x, -y) + math.atan2(l2 * math.sin(qk), l1 + l2 * math.cos(qk))
     a = qh - qk
     sh, ch, sa, ca = math.sin(qh), math.cos(qh), math.sin(a), math.cos(a)
     l1sh, l1ch, l2sa, l2ca = l1 * sh, l1 * ch, l2 * sa, l2 * ca

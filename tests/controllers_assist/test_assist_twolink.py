@@ -139,6 +139,7 @@ def test_scalar_kinematics_keep_the_operation_order_of_the_formulas():
         assert twolink.ankle_jacobian(l1, l2, qh, qk) == jac
         assert twolink.ankle_point_jacobian(l1, l2, qh, qk) == point + jac
         assert twolink.ankle_from_trig(l1, l2, c1, s1, c2, s2) == point + jac
+        assert twolink.ankle_jacobian_from_trig(l1, l2, c1, s1, c2, s2) == jac
 
 
 def test_scalar_kinematics_signs_of_zero_match_the_formulas():
@@ -201,7 +202,11 @@ def test_ankle_motion_and_joint_motion_are_inverse():
         qk = abs(qk) % 2.0 + 0.2  # flexed, away from the straight-knee singularity
         motion = twolink.ankle_motion(l1, l2, qh, qk, wh, wk, ah, ak)
         assert motion[:2] == twolink.ankle_point(l1, l2, qh, qk)
-        assert_allclose(twolink.joint_motion(l1, l2, *motion), (qh, qk, wh, wk, ah, ak), rtol=1e-9, atol=1e-9)
+        joints = twolink.joint_motion(l1, l2, *motion)
+        assert_allclose(joints, (qh, qk, wh, wk, ah, ak), rtol=1e-9, atol=1e-9)
+        assert joints[:2] == twolink.inverse_kinematics(l1, l2, motion[0], motion[1])  # its IK is inverse_kinematics
+    for x, y in ((0.0, -0.01), (0.01, 0.0)):  # nearer than |L1 - L2|: clamped alike (folded leg)
+        assert twolink.joint_motion(l1, l2, x, y, 0.0, 0.0, 0.0, 0.0)[:2] == twolink.inverse_kinematics(l1, l2, x, y)
 
 
 def test_ankle_motion_is_the_derivative_of_the_point():
