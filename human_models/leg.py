@@ -66,7 +66,7 @@ from .muscles import (
 )
 from .muscles import _ECC, _ECC_NUM
 from .neural import DelayLine, allocate_activations
-from .step_kernel import build_step_kernel
+from .step_kernel import NOISE_BLOCK as _NOISE_BLOCK, build_step_kernel
 
 __all__ = ["NeuralParameters", "LegParameters", "HumanLegModel", "make_leg", "REFLEX_DELAYS"]
 
@@ -74,7 +74,6 @@ __all__ = ["NeuralParameters", "LegParameters", "HumanLegModel", "make_leg", "RE
 REFLEX_DELAYS = {"HFL": 0.005, "GLU": 0.005, "HAM": 0.005, "RF": 0.005, "VAS": 0.010, "BFSH": 0.010, "GAS": 0.020}
 _TREMOR_FLEXORS = ("HFL", "BFSH")
 _TREMOR_EXTENSORS = ("GLU", "VAS")
-_NOISE_BLOCK = 1024
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,11 @@ from .neural import ALLOCATION_WEIGHT, _exact_line_search
 if TYPE_CHECKING:
     from .leg import HumanLegModel
 
-__all__ = ["build_step_kernel", "kernel_source"]
+__all__ = ["build_step_kernel", "kernel_source", "NOISE_BLOCK"]
+
+#: standard-normal draws per refill of the leg's noise buffer (the tremor's phase
+#: diffusion); both steps refill at the same index, so they draw the same numbers
+NOISE_BLOCK = 1024
 
 _MAX_ITERATIONS = 30  # allocate_activations' default
 _COMPILED: dict[str, Callable] = {}  # source -> compiled kernel, the most recently used last
@@ -327,8 +331,8 @@ def kernel_source(leg: HumanLegModel) -> str:
     amplitude = imp.tremor_amplitude
     if amplitude > 0.0:
         s("k = leg._noise_index")
-        s(f"if k >= {_noise_block()}:")
-        s(f"    leg._noise = leg._rng.standard_normal({_noise_block()}).tolist()")
+        s(f"if k >= {NOISE_BLOCK}:")
+        s(f"    leg._noise = leg._rng.standard_normal({NOISE_BLOCK}).tolist()")
         s("    k = 0")
         s(f"leg._tremor_phase = (leg._tremor_phase + {_lit(leg._tremor_omega_dt)} + {_lit(leg._tremor_diffusion)} * leg._noise[k]) % {_lit(2.0 * math.pi)}")
         s("leg._noise_index = k + 1")
@@ -506,12 +510,6 @@ def kernel_source(leg: HumanLegModel) -> str:
     s("# section: end")
     s.dedent()
     return "\n".join(s.lines) + "\n"
-
-
-def _noise_block() -> int:
-    from .leg import _NOISE_BLOCK  # late: leg imports this module
-
-    return _NOISE_BLOCK
 
 
 def build_step_kernel(leg: HumanLegModel) -> Callable[..., None]:
