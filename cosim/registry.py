@@ -2,13 +2,16 @@
 
 A scenario names a component in one of three ways:
 
-* a built-in name (``msd_plant``, ``llrr2``, ``hybrid``, ...), listed by
-  :func:`known_components`; packages add names through the ``cosim.components``
-  entry-point group;
+* a registered name (``msd_plant``, ``hybrid``, ...), listed by
+  :func:`known_components`: installed packages declare their components in
+  the ``cosim.components`` entry-point group (``name = "module:Class"``), and
+  :func:`register` adds one at run time;
 * a path to an ``.fmu`` file (a foreign or exported FMU);
 * ``module:Class``, a class importable from the Python path.
 
-Built-ins are registered as ``module:Class`` strings, so looking up one
+The framework itself names no component: the components of the product are
+entry points of its distribution like those of any other package. A name is
+kept as its ``module:Class`` string until it is looked up, so looking up one
 component imports only its own module.
 """
 
@@ -20,58 +23,41 @@ from typing import Callable
 
 from .errors import ScenarioError
 
-__all__ = ["register", "known_components", "resolve_class", "is_fmu_spec"]
+__all__ = ["register", "known_components", "resolve_class", "is_fmu_spec", "ENTRY_POINT_GROUP"]
 
-_BUILTINS: dict[str, str] = {
-    # examples with closed-form behaviour
-    "msd_plant": "fmus.examples:MassSpringDamper",
-    "pd_position": "fmus.examples:PDPositionController",
-    "gain": "fmus.examples:Gain",
-    "integrator": "fmus.examples:Integrator",
-    "min": "fmus.examples:Minimum",
-    # robot plants (Exudyn)
-    "llrr2": "fmus.plant:LLRR2Plant",
-    "llrr2_human": "fmus.plant:LLRR2HumanPlant",
-    "wllrr4": "fmus.plant:WLLRR4Plant",
-    "wllrr4_human": "fmus.plant:WLLRR4HumanPlant",
-    # the simulated person
-    "human_leg": "fmus.human_leg:HumanLeg",
-    "two_leg_human": "fmus.human_leg:TwoLegHuman",
-    "gait_intention": "fmus.human_leg:GaitIntention",
-    # interaction layer (80 Hz): task space (ankle) and joint space
-    "am": "fmus.interaction:AdmittanceTask",
-    "tda": "fmus.interaction:TDATask",
-    "htda": "fmus.interaction:HTDATask",
-    "am_joint": "fmus.interaction:AdmittanceJoint",
-    "tda_joint": "fmus.interaction:TDAJoint",
-    "tda_predictor": "fmus.interaction:TDAPredictor",
-    "virtual_interaction_force": "fmus.interaction:VirtualInteractionForce",
-    "cuff_interaction": "fmus.sensing:CuffInteraction",
-    # assistance and tracking layer (800 Hz), TD-MACCS parts, safety
-    "hybrid": "fmus.assistance:HybridController",
-    "pd_joint": "fmus.assistance:PDJointController",
-    "ladrc": "fmus.assistance:LADRCController",
-    "dmp_gait": "fmus.assistance:DMPGaitGenerator",
-    "dmp_torque_estimator": "fmus.assistance:DMPTorqueEstimator",
-    "regulator": "fmus.assistance:Regulator",
-    "supervisor": "fmus.assistance:SafetySupervisor",
-}
+#: the entry-point group in which packages declare their components
+ENTRY_POINT_GROUP = "cosim.components"
+
+# names added by register(); they take precedence over entry points of the same name
+_REGISTERED: dict[str, str | type] = {}
 
 
 def register(name: str, target: str | type) -> None:
-    """Register a component class (or its ``module:Class`` string) under ``name``."""
-    _BUILTINS[name] = target  # type: ignore[assignment]
+    """Register a component under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The name a scenario's ``type`` gives; replaces an entry point of the same name.
+    target : str or type
+        ``"module:Class"`` (imported when the name is first looked up) or the class itself.
+    """
+    _REGISTERED[name] = target
+
+
+def _target_string(target: str | type) -> str:
+    return target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
 
 
 def known_components() -> dict[str, str]:
-    """All registered names (built-ins and entry points) -> ``module:Class``."""
-    names = dict(_BUILTINS)
-    for ep in entry_points(group="cosim.components"):
-        names.setdefault(ep.name, ep.value)
-    return {k: (v if isinstance(v, str) else f"{v.__module__}:{v.__qualname__}") for k, v in names.items()}
+    """Every registered name -> ``module:Class``: the entry points, then :func:`register`'s names over them."""
+    names = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    names.update({k: _target_string(v) for k, v in _REGISTERED.items()})
+    return names
 
 
 def is_fmu_spec(spec: str) -> bool:
+    """Whether a scenario's ``type`` names an FMU file (ends in ``.fmu``, any case)."""
     return spec.lower().endswith(".fmu")
 
 
@@ -95,7 +81,21 @@ def _import(target: str, what: str) -> type:
 
 
 def resolve_class(spec: str, what: str = "component") -> type:
-    """The component class for a built-in name or ``module:Class``."""
+    """The component class for a registered name or ``module:Class``.
+
+    Parameters
+    ----------
+    spec : str
+        A name of :func:`known_components` or ``"module:Class"``.
+    what : str
+        Where the name was given, for the error message (``"scenario x.toml: components.plant.type"``).
+
+    Raises
+    ------
+    ScenarioError
+        The name is unknown (the message lists the known ones), the module does
+        not import, or the target is not a :class:`~cosim.component.Component` subclass.
+    """
     from .component import Component
 
     if ":" in spec:
@@ -104,10 +104,10 @@ def resolve_class(spec: str, what: str = "component") -> type:
         known = known_components()
         if spec not in known:
             raise ScenarioError(
-                f"{what}: unknown component {spec!r}; known: {', '.join(sorted(known))}"
+                f"{what}: unknown component {spec!r}; known: {', '.join(sorted(known)) or '(none)'}"
                 " (or give an .fmu path or module:Class)"
             )
-        target = _BUILTINS.get(spec, known[spec])
+        target = _REGISTERED.get(spec, known[spec])
         cls = target if isinstance(target, type) else _import(target, what)
     if not (isinstance(cls, type) and issubclass(cls, Component)):
         raise ScenarioError(f"{what}: {spec!r} is not a cosim Component class")
