@@ -141,7 +141,7 @@ def sweep_throughput(executor: str, workers: int, runs: int) -> float:
         for i in range(runs)
     ]
     with make_executor(executor, workers) as ex, tempfile.TemporaryDirectory() as tmp:
-        ex.warm_up()
+        ex.warm_up(SWEEP_SCENARIO, variant="htda")
         t0 = time.perf_counter()
         res = run_sweep(SWEEP_SCENARIO, plan, Path(tmp), executor=ex, variant="htda")
         wall = time.perf_counter() - t0

@@ -29,7 +29,7 @@ from typing import Any, Callable, Iterator
 
 from ..errors import CosimError, ScenarioError
 
-__all__ = ["run_sweep", "SweepResult", "EXECUTORS"]
+__all__ = ["run_sweep", "SweepResult", "EXECUTORS", "component_modules"]
 
 
 def run_one(job: dict) -> dict:
@@ -80,14 +80,59 @@ def single_threaded_workers():
             os.environ.pop(k, None)
 
 
-def warm(_: int = 0) -> int:
-    """Worker warm-up job: import what every run needs (the heavy modules)."""
-    import exudyn  # noqa: F401
-    import pinocchio  # noqa: F401
+def component_modules(scenario: str | Path, variant: str | None = None) -> tuple[str, ...]:
+    """The modules of the scenario's Python components, found through the registry (nothing is imported).
+
+    Parameters
+    ----------
+    scenario : str or Path
+        The scenario file.
+    variant : str, optional
+        The variant whose components count.
+
+    Returns
+    -------
+    tuple of str
+        Module names in the order of first use; FMU components add none.
+    """
+    from ..registry import is_fmu_spec, known_components
+    from ..scenario.config import load_scenario
+
+    scn = load_scenario(scenario, variant=variant)
+    known = known_components()
+    modules: dict[str, None] = {}
+    for spec in scn.components:
+        if is_fmu_spec(spec.type):
+            continue
+        target = spec.type if ":" in spec.type else known.get(spec.type, "")
+        if target:
+            modules[target.partition(":")[0]] = None
+    return tuple(modules)
+
+
+def warm(modules: tuple[str, ...] = ()) -> int:
+    """Worker warm-up job: import the scenario runner and the given component modules (the heavy imports).
+
+    Parameters
+    ----------
+    modules : tuple of str
+        Modules to import, as :func:`component_modules` lists them; a module
+        that does not import is left for the run to report.
+
+    Returns
+    -------
+    int
+        The worker's process id.
+    """
+    import importlib
 
     from ..scenario import runner  # noqa: F401
-    from fmus import assistance, human_leg, interaction, plant  # noqa: F401
 
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass  # the run that needs it names the component and the error
     return os.getpid()
 
 
@@ -103,9 +148,19 @@ class _Executor:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def warm_up(self) -> None:
-        """Start every worker and import the heavy modules there (for timing runs alone)."""
-        self._map_warm()
+    def warm_up(self, scenario: str | Path | None = None, variant: str | None = None) -> None:
+        """Start every worker and import the heavy modules there (for timing runs alone).
+
+        Parameters
+        ----------
+        scenario : str or Path, optional
+            The scenario to be swept: its components' modules are imported in
+            every worker. Without it only the framework is imported.
+        variant : str, optional
+            The scenario variant whose components count.
+        """
+        modules = component_modules(scenario, variant) if scenario is not None else ()
+        self._map_warm(modules)
 
 
 class LocalExecutor(_Executor):
@@ -127,9 +182,9 @@ class LocalExecutor(_Executor):
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def _map_warm(self) -> None:
+    def _map_warm(self, modules: tuple[str, ...]) -> None:
         self.start()
-        list(self._pool.map(warm, range(self.workers)))
+        list(self._pool.map(warm, [modules] * self.workers))
 
     def run(self, fn: Callable[[dict], dict], jobs: list[dict]) -> Iterator[tuple[dict, dict | None, str]]:
         own = self._pool is None
@@ -187,9 +242,9 @@ class DaskExecutor(_Executor):
             self._cluster.close()
             self._cluster = None
 
-    def _map_warm(self) -> None:
+    def _map_warm(self, modules: tuple[str, ...]) -> None:
         self.start()
-        self._client.run(warm)  # once on every worker
+        self._client.run(warm, modules)  # once on every worker
 
     def run(self, fn, jobs):
         from distributed import as_completed as d_completed
