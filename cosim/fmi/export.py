@@ -12,18 +12,32 @@ with:
 * ``ModelStructure/InitialUnknowns`` listing the outputs;
 * a ``DefaultExperiment`` whose step size is the component's period.
 
-The FMU carries our packages (cosim, controllers, human_models, fmus) in its
-resources, so it needs only the third-party packages (numpy, scipy, exudyn,
-pinocchio) of the Python that runs it.
+The FMU carries, in its resources, the first-party packages the component
+needs (:func:`packed_packages`), so it needs only the third-party packages
+(numpy, scipy, exudyn, ...) of the Python that runs it. Which packages those
+are is derived, not listed: the framework knows no component package, and a
+user's package with a :class:`~cosim.component.Component` subclass exports
+the same way as ours. :func:`source_digest` hashes exactly the packed files,
+so a cache of exported FMUs keyed by it (:func:`fmu_cache_dir`) rebuilds an
+FMU when, and only when, something it carries changes.
 """
 
 from __future__ import annotations
 
+import ast
+import hashlib
+import importlib.util
+import os
 import re
 import shutil
+import site
+import sys
+import sysconfig
 import tempfile
 import zipfile
 import xml.etree.ElementTree as ET
+from functools import lru_cache
+from importlib.metadata import PackageNotFoundError, packages_distributions, version
 from pathlib import Path
 
 from ..component import Component
@@ -32,10 +46,24 @@ from ..ports import Causality
 from ..registry import known_components, resolve_class
 from .slave_names import PERIOD_PARAMETER
 
-__all__ = ["export_component", "complete_model_description", "validate_fmu"]
+__all__ = [
+    "export_component",
+    "complete_model_description",
+    "validate_fmu",
+    "packed_packages",
+    "source_digest",
+    "fmu_cache_dir",
+    "CACHE_ENV",
+]
 
-ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("cosim", "controllers", "human_models", "fmus")
+#: environment variable naming the folder of the exported-FMU cache (overrides the XDG default)
+CACHE_ENV = "COSIM_CACHE_DIR"
+
+# the framework's own top-level package: every exported FMU runs cosim.fmi.slave
+_FRAMEWORK = __name__.partition(".")[0]
+# files of a package that are not packed (and not hashed)
+_SKIP_DIRS = {"__pycache__"}
+_SKIP_SUFFIXES = (".pyc", ".pyo", ".fmu")
 
 
 # pythonfmu 0.7's loader (findClass in PySlaveInstance.cpp) releases one
@@ -44,6 +72,197 @@ PACKAGES = ("cosim", "controllers", "human_models", "fmus")
 # first instance and the second instantiation in the same process crashes.
 # Holding extra references keeps the module alive for that many instances.
 KEEPALIVE = "_PYTHONFMU_GLOBALS_KEEPALIVE = [globals()] * 100_000  # see cosim.fmi.export.KEEPALIVE"
+
+
+def _installed_dirs() -> tuple[Path, ...]:
+    """The interpreter's standard-library and site-packages folders (what is not first-party by location)."""
+    paths = sysconfig.get_paths()
+    dirs = [paths.get(k) for k in ("stdlib", "platstdlib", "purelib", "platlib")]
+    dirs += site.getsitepackages() if hasattr(site, "getsitepackages") else []
+    dirs.append(site.getusersitepackages())
+    return tuple(dict.fromkeys(Path(d).resolve() for d in dirs if d))
+
+
+def _locate(name: str) -> Path | None:
+    """The source of top-level module ``name``: its package folder or its ``.py`` file (None: not Python source)."""
+    mod = sys.modules.get(name)
+    try:
+        spec = mod.__spec__ if mod is not None and getattr(mod, "__spec__", None) else importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    if spec is None:
+        return None
+    if spec.submodule_search_locations:
+        if spec.origin and spec.origin.endswith("__init__.py"):
+            return Path(spec.origin).resolve().parent
+        locations = list(spec.submodule_search_locations)  # a namespace package: its first portion
+        return Path(locations[0]).resolve() if locations else None
+    if spec.origin and spec.origin.endswith(".py"):
+        return Path(spec.origin).resolve()
+    return None  # built-in, frozen or compiled: never packed
+
+
+def _package_files(path: Path) -> list[Path]:
+    """The files of a package folder (or the one module file) that are packed and hashed, sorted."""
+    if path.is_file():
+        return [path]
+    files = []
+    for dirpath, dirnames, filenames in os.walk(path):
+        dirnames[:] = sorted(d for d in dirnames if d not in _SKIP_DIRS)
+        files += [Path(dirpath) / f for f in filenames if not f.endswith(_SKIP_SUFFIXES)]
+    return sorted(files)
+
+
+def _imported_top_levels(path: Path) -> set[str]:
+    """Top-level names of the absolute imports in the Python files under ``path`` (function-local ones
+    included, ``if TYPE_CHECKING:`` blocks not: they never run)."""
+    names: set[str] = set()
+    for f in _package_files(path):
+        if f.suffix != ".py":
+            continue
+        try:
+            tree = ast.parse(f.read_bytes(), filename=str(f))
+        except SyntaxError as exc:
+            raise FMUError(f"export: {f}: cannot parse ({exc.msg}, line {exc.lineno})") from exc
+        stack: list[ast.AST] = [tree]
+        while stack:
+            node = stack.pop()
+            if isinstance(node, ast.If) and _is_type_checking(node.test):
+                stack.extend(node.orelse)
+                continue
+            if isinstance(node, ast.Import):
+                names |= {a.name.partition(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.partition(".")[0])
+            # an import is a statement: expressions hold none
+            stack.extend(c for c in ast.iter_child_nodes(node) if not isinstance(c, ast.expr))
+    return names
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+@lru_cache(maxsize=None)
+def _distributions_of() -> dict[str, frozenset[str]]:
+    return {k: frozenset(v) for k, v in packages_distributions().items()}
+
+
+@lru_cache(maxsize=64)
+def _packed(top: str) -> tuple[tuple[str, Path], ...]:
+    installed = _installed_dirs()
+
+    def is_installed(p: Path) -> bool:
+        return any(p.is_relative_to(d) for d in installed)
+
+    packed: dict[str, Path] = {}
+    # top-level packages of the distributions that provide an installed packed package
+    # (asked for only then: scanning every distribution takes a second)
+    own: set[str] = set()
+    queue = [top, _FRAMEWORK]
+    while queue:
+        name = queue.pop(0)
+        if name in packed:
+            continue
+        path = _locate(name)
+        if path is None:
+            continue
+        installed_here = is_installed(path)
+        if installed_here and name not in (top, _FRAMEWORK) and name not in own:
+            continue
+        packed[name] = path
+        if installed_here:
+            dists = _distributions_of()
+            mine = dists.get(name, frozenset())
+            own |= {n for n, d in dists.items() if d & mine}
+        queue += sorted(_imported_top_levels(path) - set(packed))
+    return tuple(sorted(packed.items()))
+
+
+def packed_packages(cls: type) -> tuple[tuple[str, Path], ...]:
+    """The first-party top-level packages an exported FMU of ``cls`` carries: (name, folder or .py file).
+
+    Derived from the sources, without importing anything: start from the
+    top-level package of ``cls``'s module and from ``cosim`` (the FMU runs
+    :mod:`cosim.fmi.slave`), and follow every import statement of their files
+    (function-local ones included, ``if TYPE_CHECKING:`` blocks not). An
+    imported top-level package is first-party, and packed whole, when its
+    source lies outside the interpreter's standard library and site-packages
+    folders (a checkout, an editable install, a folder on ``sys.path``) or
+    when it comes from the same distribution as a package already packed (an
+    installed rehab-cosim packs its own controllers and human_models; found
+    with :func:`importlib.metadata.packages_distributions`). Everything else
+    (numpy, exudyn, ...) must be installed where the FMU runs.
+
+    This is static on purpose: the modules loaded in ``sys.modules`` depend on
+    what the process imported before, the import statements do not, so the
+    same sources always give the same FMU and the same :func:`source_digest`.
+    Imports made by name at run time (``importlib.import_module(variable)``)
+    are not seen; a package needed only that way must be imported by a
+    statement somewhere in the packed sources.
+
+    Parameters
+    ----------
+    cls : type
+        The component class.
+
+    Returns
+    -------
+    tuple of (str, Path)
+        Sorted by name.
+    """
+    return _packed(cls.__module__.partition(".")[0])
+
+
+def source_digest(cls: type) -> str:
+    """A digest [16 hex digits] of everything an exported FMU of ``cls`` carries or is built by.
+
+    The relative path and bytes of every file of :func:`packed_packages` (the
+    files that are packed), plus the versions of pythonfmu and of Python.
+    """
+    h = hashlib.sha256()
+    try:
+        builder = version("pythonfmu")
+    except PackageNotFoundError:
+        builder = "?"
+    h.update(f"pythonfmu {builder}; python {sys.version_info[0]}.{sys.version_info[1]}\n".encode())
+    for name, path in packed_packages(cls):
+        base = path.parent
+        for f in _package_files(path):
+            h.update(f.relative_to(base).as_posix().encode() + b"\0")
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def fmu_cache_dir() -> Path:
+    """The folder of the exported-FMU cache.
+
+    ``$COSIM_CACHE_DIR`` when set, else ``$XDG_CACHE_HOME/rehab-cosim/fmus``,
+    else ``~/.cache/rehab-cosim/fmus`` (the XDG base-directory default): the
+    user's cache, not the checkout, so an installed package caches too.
+    """
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg and Path(xdg).is_absolute() else Path.home() / ".cache"
+    return base / "rehab-cosim" / "fmus"
+
+
+def _copy_package(path: Path, dst_root: Path) -> Path:
+    """Copy the packed files of a package folder (or module file) into ``dst_root``; return the copy."""
+    dst = dst_root / path.name
+    if path.is_file():
+        dst_root.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, dst)
+        return dst
+    for f in _package_files(path):
+        target = dst / f.relative_to(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, target)
+    return dst
 
 
 def _model_name(spec: str | type) -> tuple[str, type[Component]]:
@@ -82,13 +301,7 @@ def export_component(spec: str | type, out_dir: str | Path, stop_time: float = 1
             "    component_class = _Component\n"
             f"    fmu_model_name = {name!r}\n"
         )
-        project = []
-        for pkg in PACKAGES:
-            src = ROOT / pkg
-            if src.is_dir():
-                dst = tmpd / "pkgs" / pkg
-                shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.fmu"))
-                project.append(dst)
+        project = [_copy_package(path, tmpd / "pkgs") for _, path in packed_packages(cls)]
         fmu = Path(
             FmuBuilder.build_FMU(
                 script,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 import time as _time
@@ -21,31 +20,19 @@ from .stimuli import make_stimulus
 
 __all__ = ["build_system", "run_scenario", "RunResult", "exported_fmu"]
 
-ROOT = Path(__file__).resolve().parents[2]
-FMU_CACHE = ROOT / "build" / "fmus"
-
-
-def _source_digest() -> str:
-    h = hashlib.sha256()
-    for pkg in ("cosim", "controllers", "human_models", "fmus"):
-        for f in sorted((ROOT / pkg).rglob("*")):
-            if f.is_file() and f.suffix in (".py", ".urdf", ".dbc", ".eds", ".toml", ".csv"):
-                h.update(str(f.relative_to(ROOT)).encode())
-                h.update(f.read_bytes())
-    return h.hexdigest()[:16]
-
-
-_digest_cache: dict[str, str] = {}
-
 
 def exported_fmu(cls: type[Component]) -> Path:
-    """The exported FMU of ``cls``, built once per source state (cached under build/fmus)."""
-    from ..fmi.export import _model_name, export_component
+    """The exported FMU of ``cls``, built once per state of the sources it carries.
 
-    if "d" not in _digest_cache:
-        _digest_cache["d"] = _source_digest()
+    Cached in :func:`cosim.fmi.export.fmu_cache_dir` (``$COSIM_CACHE_DIR``, else
+    the user's XDG cache, ``~/.cache/rehab-cosim/fmus``) under the component's
+    :func:`~cosim.fmi.export.source_digest`: an edit of a file the FMU packs
+    gives a new folder, an edit elsewhere keeps the built FMU.
+    """
+    from ..fmi.export import _model_name, export_component, fmu_cache_dir, source_digest
+
     name, _ = _model_name(cls)
-    out = FMU_CACHE / _digest_cache["d"]
+    out = fmu_cache_dir() / source_digest(cls)
     path = out / f"{name}.fmu"
     if not path.is_file():
         # build in a private folder, then rename: parallel sweep workers may export the same FMU
