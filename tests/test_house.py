@@ -136,31 +136,37 @@ def cycles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
 
 
 def _describe(scc: frozenset[str], graph: dict[str, set[str]]) -> str:
-    """One cycle through the component, as ``a -> b -> a``, and all its modules."""
+    """The shortest cycle through the component's first module, as ``a -> b -> a``, and all its modules."""
     start = min(scc)
-    path, seen = [start], {start}
-    v = start
-    while True:
-        nxt = sorted(w for w in graph[v] if w in scc)
-        back = [w for w in nxt if w == start]
-        if back and len(path) > 1:
-            path.append(start)
-            break
-        fresh = [w for w in nxt if w not in seen]
-        if not fresh:
-            path.append(next(w for w in nxt))
-            break
-        v = fresh[0]
-        path.append(v)
-        seen.add(v)
-    return f"{' -> '.join(path)} (modules: {', '.join(sorted(scc))})"
+    parent: dict[str, str] = {}
+    frontier, seen = [start], {start}
+    end = None
+    while frontier and end is None:
+        nxt = []
+        for v in frontier:
+            if start in graph[v] and (v != start or start in graph[start]):
+                end = v
+                break
+            for w in sorted(graph[v] & scc):
+                if w not in seen:
+                    seen.add(w)
+                    parent[w] = v
+                    nxt.append(w)
+        frontier = nxt
+    path = [start]
+    v = end
+    while v is not None and v != start:
+        path.insert(1, v)
+        v = parent.get(v)
+    return f"{' -> '.join(path + [start])} (modules: {', '.join(sorted(scc))})"
 
 
 # ----------------------------------------------------------------------------- the rules
 def test_framework_imports_no_product_package():
-    graph = import_graph(ROOT, ("cosim",), type_checking=True)
+    files = sorted((ROOT / "cosim").rglob("*.py"))
+    assert files, "cosim/ has no modules"
     bad = {}
-    for f in sorted((ROOT / "cosim").rglob("*.py")):
+    for f in files:
         tree = ast.parse(f.read_text(), filename=str(f))
         tops = set()
         for node in _import_nodes(tree, type_checking=True):
@@ -170,7 +176,6 @@ def test_framework_imports_no_product_package():
                 tops.add(node.module.split(".")[0])
         if "fmus" in tops:
             bad[str(f.relative_to(ROOT))] = "imports fmus"
-    assert graph, "cosim/ has no modules"
     assert bad == {}
 
 
@@ -263,3 +268,10 @@ def test_a_catalog_name_resolves_through_the_registry(name):
 
     cls = resolve_class(name)
     assert f"{cls.__module__}:{cls.__qualname__}" == COMPONENTS[name]
+
+
+def test_a_cycle_is_described_by_its_shortest_path():
+    graph = {"a": {"b", "c"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    found = cycles(graph)
+    assert found == [frozenset({"a", "b", "c"})]
+    assert _describe(found[0], graph) == "a -> c -> a (modules: a, b, c)"

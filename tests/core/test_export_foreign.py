@@ -148,3 +148,34 @@ def test_cache_folder_follows_xdg_and_the_override(tmp_path, monkeypatch):
     assert fmu_cache_dir() == tmp_path / "home" / ".cache" / "rehab-cosim" / "fmus"
     monkeypatch.setenv("COSIM_CACHE_DIR", str(tmp_path / "mine"))
     assert fmu_cache_dir() == tmp_path / "mine"
+
+
+def test_an_installed_product_packs_the_packages_of_its_distribution(monkeypatch):
+    """From site-packages, location says nothing: fmus brings the other packages of rehab-cosim."""
+    from cosim.fmi import export
+    from fmus.examples import Gain
+
+    root = Path(export.__file__).resolve().parents[2]
+    real = export._installed_dirs()
+    monkeypatch.setattr(export, "_installed_dirs", lambda: (root, *real))
+    export._packed.cache_clear()
+    try:
+        assert [name for name, _ in packed_packages(Gain)] == ["controllers", "cosim", "fmus", "human_models"]
+    finally:
+        monkeypatch.undo()
+        export._packed.cache_clear()
+
+
+def test_an_installed_user_package_of_no_distribution_packs_itself_and_cosim(user_package, monkeypatch):
+    from cosim.fmi import export
+
+    ext, pkg, helpers = user_package
+    real = export._installed_dirs()
+    monkeypatch.setattr(export, "_installed_dirs", lambda: (ext.resolve(), *real))
+    export._packed.cache_clear()
+    try:
+        # the helper package is installed too and of no distribution of the packed ones: not packed
+        assert [name for name, _ in packed_packages(_doubler(pkg))] == sorted(["cosim", pkg])
+    finally:
+        monkeypatch.undo()
+        export._packed.cache_clear()
