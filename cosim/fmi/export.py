@@ -153,30 +153,26 @@ def _distributions_of() -> dict[str, frozenset[str]]:
 @lru_cache(maxsize=64)
 def _packed(top: str) -> tuple[tuple[str, Path], ...]:
     installed = _installed_dirs()
-
-    def is_installed(p: Path) -> bool:
-        return any(p.is_relative_to(d) for d in installed)
-
+    dists = _distributions_of()
+    roots = (top, _FRAMEWORK)
     packed: dict[str, Path] = {}
-    # top-level packages of the distributions that provide an installed packed package
-    # (asked for only then: scanning every distribution takes a second)
-    own: set[str] = set()
-    queue = [top, _FRAMEWORK]
+    # the top-level packages of the distributions that provide a root (the component's own and cosim's)
+    mine = frozenset().union(*(dists.get(r, frozenset()) for r in roots))
+    own = {name for name, d in dists.items() if d & mine}
+    queue = list(roots)
     while queue:
         name = queue.pop(0)
-        if name in packed:
+        if name in packed or name in sys.stdlib_module_names:
             continue
         path = _locate(name)
         if path is None:
             continue
-        installed_here = is_installed(path)
-        if installed_here and name not in (top, _FRAMEWORK) and name not in own:
-            continue
+        if name not in roots and name not in own:
+            if dists.get(name):
+                continue  # another distribution's: a dependency, installed where the FMU runs
+            if any(path.is_relative_to(d) for d in installed):
+                continue  # in site-packages without metadata: installed all the same
         packed[name] = path
-        if installed_here:
-            dists = _distributions_of()
-            mine = dists.get(name, frozenset())
-            own |= {n for n, d in dists.items() if d & mine}
         queue += sorted(_imported_top_levels(path) - set(packed))
     return tuple(sorted(packed.items()))
 
@@ -188,13 +184,18 @@ def packed_packages(cls: type) -> tuple[tuple[str, Path], ...]:
     top-level package of ``cls``'s module and from ``cosim`` (the FMU runs
     :mod:`cosim.fmi.slave`), and follow every import statement of their files
     (function-local ones included, ``if TYPE_CHECKING:`` blocks not). An
-    imported top-level package is first-party, and packed whole, when its
-    source lies outside the interpreter's standard library and site-packages
-    folders (a checkout, an editable install, a folder on ``sys.path``) or
-    when it comes from the same distribution as a package already packed (an
-    installed rehab-cosim packs its own controllers and human_models; found
-    with :func:`importlib.metadata.packages_distributions`). Everything else
-    (numpy, exudyn, ...) must be installed where the FMU runs.
+    imported top-level package is first-party, and packed whole, when
+
+    * a distribution that provides a starting package provides it too (an
+      installed or editable rehab-cosim packs its controllers and
+      human_models with fmus; :func:`importlib.metadata.packages_distributions`), or
+    * no distribution provides it and it lies outside the interpreter's
+      standard library and site-packages folders (a checkout or a user's
+      folder on ``sys.path``).
+
+    Everything else (the standard library; numpy, exudyn, a user's other
+    installed distributions) is a dependency that must be installed where
+    the FMU runs.
 
     This is static on purpose: the modules loaded in ``sys.modules`` depend on
     what the process imported before, the import statements do not, so the

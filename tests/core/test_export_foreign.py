@@ -179,3 +179,18 @@ def test_an_installed_user_package_of_no_distribution_packs_itself_and_cosim(use
     finally:
         monkeypatch.undo()
         export._packed.cache_clear()
+
+
+def test_a_package_of_another_distribution_is_a_dependency_not_packed(user_package, monkeypatch):
+    """Outside site-packages (e.g. on PYTHONPATH) but with its own metadata: installed where the FMU runs."""
+    from cosim.fmi import export
+
+    ext, pkg, helpers = user_package
+    real = export._distributions_of()
+    monkeypatch.setattr(export, "_distributions_of", lambda: {**real, helpers: frozenset({"labtools"})})
+    export._packed.cache_clear()
+    try:
+        assert [name for name, _ in packed_packages(_doubler(pkg))] == sorted(["cosim", pkg])
+    finally:
+        monkeypatch.undo()
+        export._packed.cache_clear()
