@@ -59,8 +59,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cosim.hil.bus import BusConfig, open_bus  # noqa: E402
 from cosim.hil.hub import start_hub_process  # noqa: E402
-from cosim.hil.node import DampedJointPlant, run_virtual_mit_node, start_hub_with_mit_node  # noqa: E402
-from cosim.hil.protocols.mit_protocol import MitProtocol  # noqa: E402
+from cosim.hil.virtual_node import DampedJointPlant, run_virtual_node, start_hub_with_node  # noqa: E402
+from cosim.hil.protocols.mit.protocol import MitProtocol  # noqa: E402
 from cosim.hil.realtime import LoopConfig, RealTimeLoop, WatchdogConfig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,15 +90,15 @@ def run_segment(args, duration: float, tuned: bool, ctx) -> tuple[dict, dict]:
     node_fifo = tuned or args.node_fifo
     procs = []
     if args.layout == "hub":
-        proc, stop, port, stats = start_hub_with_mit_node(
-            opts, plant, ctx=ctx, spin=args.spin, realtime_priority=9 if node_fifo else None, disable_gc=tuned,
+        proc, stop, port, stats = start_hub_with_node(
+            "mit", opts, plant, ctx=ctx, spin=args.spin, realtime_priority=9 if node_fifo else None, disable_gc=tuned,
         )
         procs.append((proc, stop))
     else:
         hub_proc, hub_stop, port = start_hub_process(ctx)
         procs.append((hub_proc, hub_stop))
         stop, ready, stats = ctx.Event(), ctx.Event(), ctx.Queue()
-        node = ctx.Process(target=run_virtual_mit_node, args=(BusConfig.socketcand(port), opts, plant, stop, ready, stats), daemon=True)
+        node = ctx.Process(target=run_virtual_node, args=(BusConfig.socketcand(port), "mit", opts, plant, stop, ready, stats), daemon=True)
         node.start()
         ready.wait(30)
         procs.insert(0, (node, stop))

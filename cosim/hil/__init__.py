@@ -3,22 +3,22 @@ actuator node, fault injection, the real-time loop and traces.
 
 Modules
 -------
-protocols      actuator protocols by name (``get_protocol("mit", ...)``)
-protocols.mit  MIT mini-cheetah codec (bit-exact with the firmware)
-protocols.cia402_protocol  CiA 402 drives in cyclic synchronous torque mode (PDOs, SYNC, SDO set-up)
-dbc            DBC text of the MIT frames (``data/mit_ak80_9.dbc``)
+protocols      actuator protocols by name (``get_protocol("mit", ...)``), the ActuatorProtocol
+               interface and ProtocolError; one package per protocol: ``mit/``, ``cia402/``,
+               ``sca/``, each with ``codec``, ``protocol`` and ``node`` (its virtual node)
 bus            :class:`BusConfig`, :func:`open_bus`, bus-load check
 hub            socketcand-compatible loopback hub (the cross-process virtual bus)
-node           virtual MIT actuator node with a pluggable plant
+virtual_node   what every protocol's virtual node shares (plant, torque, command timeout)
+               and the node's processes
 faults         :class:`FaultInjectingBus`
 realtime       :class:`RealTimeLoop` at 800 Hz with watchdog and clamping
 trace          ASC/BLF traces
-cia402         simulated CiA 402 drive (canopen LocalNode) for the canopen master
 sensors        sensor frames: non-joint plant signals (cuff forces) as float32 pairs
 offload        slow controller-side components (an 80 Hz layer) in a worker process beside the loop
+session        :class:`HILSession`: one ``cosim hil`` run (configuration, pieces, loop, clean-up)
 runner         ``cosim hil``: a scenario's controller against the node (plant side = one or more components)
 """
 
 from __future__ import annotations
 
-__all__ = ["protocols", "dbc", "bus", "hub", "node", "faults", "realtime", "trace", "cia402", "sensors", "offload"]
+__all__ = ["protocols", "bus", "hub", "virtual_node", "faults", "realtime", "trace", "sensors", "offload", "session", "runner"]

@@ -68,7 +68,6 @@ import numpy as np
 from ..errors import HILError
 from .bus import check_bus_load
 from .protocols import ProtocolError
-from .protocols.mit import MitCodecError
 
 __all__ = [
     "WatchdogConfig",
@@ -356,7 +355,7 @@ class RealTimeLoop:
     bus : can.BusABC
         Bus of the joints (possibly a :class:`~cosim.hil.faults.FaultInjectingBus`).
     protocol : object
-        Actuator protocol (e.g. :class:`~cosim.hil.protocols.mit_protocol.MitProtocol`).
+        An :class:`~cosim.hil.protocols.ActuatorProtocol` (``cosim.hil.protocols.get_protocol(name, ...)``).
     controller : callable
         ``controller(t, feedback) -> JointCommand or torque array [N.m]``;
         ``t`` is the time since the start [s]; ``feedback`` is a
@@ -461,7 +460,7 @@ class RealTimeLoop:
             return
         try:
             r = self.protocol.parse_reply(msg.arbitration_id, bytes(msg.data))
-        except (MitCodecError, ProtocolError):
+        except ProtocolError:
             self.counters["rejected_malformed"] += 1
             return
         if r is None:

@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 import can
 
 from ..errors import HILError
-from .protocols.mit_protocol import FrameShape
+from .protocols.base import FrameShape
 
 __all__ = ["SensorFrameCodec", "SensorFrameReceiver"]
 

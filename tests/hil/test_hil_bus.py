@@ -14,7 +14,7 @@ from cosim.hil.bus import (
     frame_bits_worst_case,
     open_bus,
 )
-from cosim.hil.protocols.mit_protocol import MitProtocol
+from cosim.hil.protocols.mit.protocol import MitProtocol
 
 
 def _poison_environment(monkeypatch, tmp_path):

@@ -14,10 +14,11 @@ from canopen.profiles.p402 import BaseNode402
 from numpy.testing import assert_allclose
 
 from cosim.hil.bus import BusConfig, bus_load, open_bus
-from cosim.hil.cia402 import CIA402_EDS, INCREMENTS_PER_RAD, SimulatedCia402Drive, build_drive_od, run_cia402_drive
+from cosim.hil.protocols.cia402.codec import INCREMENTS_PER_RAD, Cia402FrameError, SdoAbortError
+from cosim.hil.protocols.cia402.node import CIA402_EDS, SimulatedCia402Drive, build_drive_od, run_cia402_drive
 from cosim.hil.hub import start_hub_process
 from cosim.hil.protocols import ProtocolError, get_protocol, known_protocols
-from cosim.hil.protocols.cia402_protocol import Cia402FrameError, Cia402Protocol, SdoAbortError
+from cosim.hil.protocols.cia402.protocol import Cia402Protocol
 from cosim.hil.realtime import LoopConfig, RealTimeLoop, WatchdogConfig
 
 

@@ -12,9 +12,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cosim.errors import HILError
-from cosim.hil.cia402 import VirtualCia402Node
-from cosim.hil.node import DampedJointPlant
-from cosim.hil.protocols.cia402_protocol import Cia402Protocol, SdoAbortError
+from cosim.hil.protocols.cia402.node import VirtualCia402Node
+from cosim.hil.virtual_node import DampedJointPlant
+from cosim.hil.protocols.cia402.codec import SdoAbortError
+from cosim.hil.protocols.cia402.protocol import Cia402Protocol
 from cosim.hil.trace import read_trace
 from hil_compare import hil_matching_cosimulation
 

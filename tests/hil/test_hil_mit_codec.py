@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from numpy.testing import assert_allclose
 
-from cosim.hil.dbc import MIT_AK80_9_DBC, mit_dbc_text
+from cosim.hil.protocols.mit.dbc import MIT_AK80_9_DBC, mit_dbc_text
 from cosim.hil.protocols import ProtocolError, get_protocol, known_protocols, register_protocol
-from cosim.hil.protocols.mit import (
+from cosim.hil.protocols.mit.codec import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
     MIT_MODELS,
@@ -28,7 +28,7 @@ from cosim.hil.protocols.mit import (
     uint_to_float,
     unpack_command_fields,
 )
-from cosim.hil.protocols.mit_protocol import MitProtocol
+from cosim.hil.protocols.mit.protocol import MitProtocol
 
 MODELS = sorted(MIT_MODELS)
 AK80_9 = MIT_MODELS["AK80-9"]

@@ -9,8 +9,9 @@ from numpy.testing import assert_allclose
 
 from cosim.hil.bus import BusConfig
 from cosim.hil.hub import start_hub_process
-from cosim.hil.node import DampedJointPlant, VirtualMitNode, run_virtual_mit_node
-from cosim.hil.protocols.mit import (
+from cosim.hil.protocols.mit.node import VirtualMitNode
+from cosim.hil.virtual_node import DampedJointPlant, run_virtual_node
+from cosim.hil.protocols.mit.codec import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
     MIT_MODELS,
@@ -19,7 +20,7 @@ from cosim.hil.protocols.mit import (
     decode_reply,
     encode_command,
 )
-from cosim.hil.protocols.mit_protocol import MitProtocol
+from cosim.hil.protocols.mit.protocol import MitProtocol
 
 AK = MIT_MODELS["AK80-9"]
 TAU_LSB = 36.0 / 4095
@@ -133,8 +134,8 @@ def test_node_process_answers_every_command_over_the_hub():
     cfg = BusConfig.socketcand(port)
     stop, ready, stats_q = ctx.Event(), ctx.Event(), ctx.Queue()
     node = ctx.Process(
-        target=run_virtual_mit_node,
-        args=(cfg, {"motor_ids": (1, 2)}, functools.partial(DampedJointPlant, n_joints=2), stop, ready, stats_q),
+        target=run_virtual_node,
+        args=(cfg, "mit", {"motor_ids": (1, 2)}, functools.partial(DampedJointPlant, n_joints=2), stop, ready, stats_q),
         daemon=True,
     )
     node.start()

@@ -28,8 +28,9 @@ from numpy.testing import assert_allclose
 
 from cosim.errors import HILError
 from cosim.hil.bus import BusLoadError, bus_load, check_bus_load
-from cosim.hil.protocols.mit_protocol import MitProtocol
-from cosim.hil.runner import HILSpec, ScenarioJointPlant, run_hil
+from cosim.hil.protocols.mit.protocol import MitProtocol
+from cosim.hil.runner import run_hil
+from cosim.hil.split import HILSpec, ScenarioJointPlant
 from cosim.hil.sensors import SensorFrameCodec
 from cosim.scenario import run_scenario
 from cosim.scenario.config import load_scenario

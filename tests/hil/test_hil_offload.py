@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose
 
 from cosim.errors import HILError, ScenarioError
 from cosim.hil.offload import OffloadWorker, check_offloadable, collect_due, offloaded_stand_in
-from cosim.hil.runner import HILSpec
+from cosim.hil.split import HILSpec
 from cosim.master import Master
 from cosim.scenario.config import load_scenario
 from cosim.scenario.runner import build_system

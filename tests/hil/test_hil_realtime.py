@@ -17,8 +17,8 @@ from cosim.errors import HILError
 from cosim.hil import realtime
 from cosim.hil.bus import BusConfig, BusLoadError, open_bus
 from cosim.hil.faults import FaultInjectingBus
-from cosim.hil.node import DampedJointPlant, SensingDampedJointPlant, start_hub_with_mit_node
-from cosim.hil.protocols.mit_protocol import MitProtocol
+from cosim.hil.virtual_node import DampedJointPlant, SensingDampedJointPlant, start_hub_with_node
+from cosim.hil.protocols.mit.protocol import MitProtocol
 from cosim.hil.realtime import JointCommand, LoopConfig, RealTimeLoop, WatchdogConfig
 from cosim.hil.sensors import SensorFrameCodec, SensorFrameReceiver
 
@@ -28,8 +28,8 @@ T = 1.0 / 800.0
 
 @pytest.fixture(scope="module")
 def node_port():
-    proc, stop, port, stats = start_hub_with_mit_node(
-        PROTO_OPTIONS, functools.partial(DampedJointPlant, n_joints=2, inertia=0.05, damping=0.5)
+    proc, stop, port, stats = start_hub_with_node(
+        "mit", PROTO_OPTIONS, functools.partial(DampedJointPlant, n_joints=2, inertia=0.05, damping=0.5)
     )
     yield port
     stop.set()
@@ -271,8 +271,8 @@ SENSOR_BASE = 0x200
 @pytest.fixture(scope="module")
 def sensing_node_port():
     """A node whose plant also sends sensor frames (joint q and tau, ids 0x200, 0x201) with every reply round."""
-    proc, stop, port, stats = start_hub_with_mit_node(
-        PROTO_OPTIONS, functools.partial(SensingDampedJointPlant, n_joints=2, inertia=0.05, damping=0.5, sensor_base_id=SENSOR_BASE)
+    proc, stop, port, stats = start_hub_with_node(
+        "mit", PROTO_OPTIONS, functools.partial(SensingDampedJointPlant, n_joints=2, inertia=0.05, damping=0.5, sensor_base_id=SENSOR_BASE)
     )
     yield port
     stop.set()

@@ -11,7 +11,7 @@ from numpy.testing import assert_allclose
 
 from cosim.hil.bus import bus_load
 from cosim.hil.protocols import ProtocolError, get_protocol, known_protocols
-from cosim.hil.protocols.sca import (
+from cosim.hil.protocols.sca.codec import (
     CVP_NORMALISED_RANGE,
     CVP_POSITION_RANGE,
     READ_CURRENT,
@@ -46,7 +46,7 @@ from cosim.hil.protocols.sca import (
     float_to_iq24_normalised,
     get_sca_model,
 )
-from cosim.hil.protocols.sca_protocol import ScaProtocol, ScaSetupError
+from cosim.hil.protocols.sca.protocol import ScaProtocol, ScaSetupError
 
 SETTINGS = settings(max_examples=200, deadline=None)
 PR60 = SCA_MODELS["PR60-100-80"]

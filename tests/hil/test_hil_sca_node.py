@@ -12,10 +12,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cosim.errors import HILError
-from cosim.hil.node import DampedJointPlant, run_hub_with_mit_node
-from cosim.hil.protocols.sca import SCA_MODELS, decode_cvp_reply, encode_cvp_reply, encode_set_current
-from cosim.hil.protocols.sca_protocol import ScaProtocol, ScaSetupError
-from cosim.hil.sca import VirtualScaNode
+from cosim.hil.virtual_node import DampedJointPlant, run_hub_with_node
+from cosim.hil.protocols.sca.codec import SCA_MODELS, decode_cvp_reply, encode_cvp_reply, encode_set_current
+from cosim.hil.protocols.sca.protocol import ScaProtocol, ScaSetupError
+from cosim.hil.protocols.sca.node import VirtualScaNode
 from cosim.hil.trace import read_trace
 from hil_compare import hil_matching_cosimulation
 
@@ -193,8 +193,8 @@ def test_virtual_sca_node_bad_inputs():
             VirtualScaNode(bus, object(), DampedJointPlant())
     finally:
         bus.shutdown()
-    with pytest.raises(HILError, match=r"virtual node: protocol 'canfd': the virtual node speaks 'mit', 'cia402' and 'sca'"):
-        run_hub_with_mit_node(None, None, {}, DampedJointPlant, protocol="canfd")
+    with pytest.raises(HILError, match=r"unknown actuator protocol 'canfd'; known: cia402, mit, sca"):
+        run_hub_with_node(None, None, "canfd", {}, DampedJointPlant)
 
 
 def test_hil_sca_against_the_virtual_node_matches_cosimulation(tmp_path):

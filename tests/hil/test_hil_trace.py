@@ -8,8 +8,8 @@ import pytest
 
 from cosim.errors import HILError
 from cosim.hil.bus import BusConfig, open_bus
-from cosim.hil.node import DampedJointPlant, start_hub_with_mit_node
-from cosim.hil.protocols.mit_protocol import MitProtocol
+from cosim.hil.virtual_node import DampedJointPlant, start_hub_with_node
+from cosim.hil.protocols.mit.protocol import MitProtocol
 from cosim.hil.realtime import LoopConfig, RealTimeLoop, WatchdogConfig
 from cosim.hil.trace import TraceRecorder, read_trace, write_trace
 
@@ -46,7 +46,7 @@ def test_unknown_trace_format_refused(tmp_path):
 
 def test_loop_trace_holds_every_frame_sent_and_received(tmp_path):
     opts = {"model": "AK80-9", "motor_ids": (1, 2)}
-    proc, stop, port, stats = start_hub_with_mit_node(opts, functools.partial(DampedJointPlant, n_joints=2))
+    proc, stop, port, stats = start_hub_with_node("mit", opts, functools.partial(DampedJointPlant, n_joints=2))
     bus = open_bus(BusConfig.socketcand(port))
     rec = TraceRecorder(tmp_path / "hil.blf")
     try:

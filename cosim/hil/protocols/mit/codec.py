@@ -62,7 +62,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ...errors import HILError
+from ..base import ProtocolError
 
 __all__ = [
     "MitModel",
@@ -89,7 +89,7 @@ SET_ZERO = bytes((0xFF,) * 7 + (0xFE,))
 _SPECIAL = {ENTER_MOTOR_MODE: "enter", EXIT_MOTOR_MODE: "exit", SET_ZERO: "zero"}
 
 
-class MitCodecError(HILError, ValueError):
+class MitCodecError(ProtocolError):
     """A frame cannot be encoded or decoded under the MIT protocol."""
 
 

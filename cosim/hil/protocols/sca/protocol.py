@@ -1,9 +1,9 @@
 """INNFOS / MINTASCA SCA actuators in current mode, for the real-time loop.
 
-:class:`ScaProtocol` binds the codec of :mod:`cosim.hil.protocols.sca` to
+:class:`ScaProtocol` binds the codec of :mod:`cosim.hil.protocols.sca.codec` to
 actuator ids and per-joint models. Joint ``i`` is actuator ``motor_ids[i]``;
 every frame, both ways, has the actuator id as arbitration id. The sources
-([SDK], [WIKI]) are those named in :mod:`cosim.hil.protocols.sca`.
+([SDK], [WIKI]) are those named in :mod:`cosim.hil.protocols.sca.codec`.
 
 Each cycle, per joint (``command_frames``)::
 
@@ -46,9 +46,8 @@ from typing import Any, Sequence
 import can
 import numpy as np
 
-from . import ProtocolError
-from .mit_protocol import FrameShape
-from .sca import (
+from ..base import ActuatorProtocol, FrameShape, ProtocolError
+from .codec import (
     MODE_CURRENT,
     READ_CURRENT_SCALE,
     READ_CVP,
@@ -75,13 +74,13 @@ class ScaSetupError(ProtocolError):
     """A drive refused or did not answer during :meth:`ScaProtocol.configure`."""
 
 
-class ScaProtocol:
+class ScaProtocol(ActuatorProtocol):
     """SCA actuators in current mode for ``len(motor_ids)`` joints (see the module docstring).
 
     Parameters
     ----------
     model : str, ScaModel or sequence of them
-        Actuator model of every joint, or one per joint (:data:`~cosim.hil.protocols.sca.SCA_MODELS`).
+        Actuator model of every joint, or one per joint (:data:`~cosim.hil.protocols.sca.codec.SCA_MODELS`).
     motor_ids : sequence of int
         Actuator id of each joint (1..0xFF, unique; 0 is broadcast).
     reply_timeout_s : float
@@ -91,6 +90,7 @@ class ScaProtocol:
     """
 
     name = "sca"
+    commands_without_reply = True  # the current set points: only the CVP reads are answered
 
     def __init__(
         self,

@@ -1,23 +1,26 @@
-"""A virtual MIT actuator node: the robot's drives, played by a plant behind the bus.
+"""The protocol-independent part of a virtual actuator node: a plant behind the bus, and its processes.
 
-:class:`VirtualMitNode` answers on a bus exactly like MIT-protocol drives for
-``N`` motor ids:
-
-* it replies to **every** frame addressed to one of its motor ids (commands
-  and special frames), with the joint's position, velocity and applied torque;
-* before *enter motor mode* and after *exit motor mode* it applies no torque
-  (it still replies); *set zero* shifts the reported position to 0;
-* the torque is the drive's impedance law ``kp (p_des - q) + kd (v_des - qd)
-  + tau_ff`` (Katz 2018 firmware, ``controller.cpp``), evaluated at every
-  plant substep and clamped to the model's torque range;
-* a joint whose last command is older than ``command_timeout_s`` falls back
-  to the zero command (no torque) until a new command arrives.
+A virtual node answers on a bus like the drives of one actuator protocol,
+with a plant standing in for the robot. What every protocol's node shares
+is here: :class:`VirtualDriveNode` (the hosted plant, the drives' torque
+law, the command timeout, the plant's clock and sensor frames), the plants
+of the tests (:class:`DampedJointPlant`, :class:`SensingDampedJointPlant`)
+and the processes that host a node: :func:`run_virtual_node` (a node on a
+bus) and :func:`run_hub_with_node` / :func:`start_hub_with_node` (a node
+inside a socketcand-compatible hub). The frames are each protocol's: its
+package's ``node`` module subclasses :class:`VirtualDriveNode`
+(:class:`~cosim.hil.protocols.mit.node.VirtualMitNode`,
+:class:`~cosim.hil.protocols.cia402.node.VirtualCia402Node`,
+:class:`~cosim.hil.protocols.sca.node.VirtualScaNode`), and the processes
+find it in the protocol registry by the protocol's name. This module imports
+no protocol.
 
 The plant is pluggable: any object with ``step(tau, dt) -> (q, qd,
-tau_applied)`` over arrays of the node's joints (an Exudyn plant later; a
-damped rigid joint, :class:`DampedJointPlant`, in the tests). Time is the
-wall clock: before each reply the plant is advanced to "now" in substeps of at
-most ``max_substep_s``. With ``hold_until_command`` the plant's time stands
+tau_applied)`` over arrays of the node's joints (the scenario's plant side,
+:class:`cosim.hil.runner.ScenarioJointPlant`; a damped rigid joint,
+:class:`DampedJointPlant`, in the tests). Time is the wall clock: before
+each reply the plant is advanced to "now" in substeps of at most
+``max_substep_s``. With ``hold_until_command`` the plant's time stands
 still until the first motor command arrives (the plant's t = 0 is then the
 controller's first cycle, as in co-simulation, not the node's start).
 
@@ -29,12 +32,6 @@ node's statistics as ``plant_record``). A plant with ``prepare(tau)`` is
 told the torque right after each reply round (once every joint has been
 commanded since the last time), so it can compute its next
 step ahead (off the reply path) and publish it when the clock gets there.
-
-:func:`run_virtual_mit_node` is the ``multiprocessing.Process`` target.
-The dynamics (torque, command timeout, plant stepping) are
-:class:`VirtualDriveNode`'s, shared with the CiA 402 node of
-:mod:`cosim.hil.cia402` and the SCA node of :mod:`cosim.hil.sca`
-(:func:`run_hub_with_mit_node` with ``protocol="cia402"`` / ``"sca"``).
 """
 
 from __future__ import annotations
@@ -50,19 +47,17 @@ import numpy as np
 
 from ..errors import HILError
 from .bus import BusConfig, open_bus
-from .protocols.mit import decode_command, encode_reply, special_frame_kind
-from .protocols.mit_protocol import MitProtocol
+from .protocols import protocol_entry
 
 __all__ = [
     "JointPlant",
     "DampedJointPlant",
     "VirtualDriveNode",
     "SensingDampedJointPlant",
-    "VirtualMitNode",
-    "run_virtual_mit_node",
-    "run_hub_with_mit_node",
-    "start_hub_with_mit_node",
     "NodeStats",
+    "run_virtual_node",
+    "run_hub_with_node",
+    "start_hub_with_node",
 ]
 
 
@@ -150,9 +145,9 @@ class NodeStats:
 class VirtualDriveNode:
     """What every virtual drive node shares: the hosted plant, the drives' torque, the command timeout.
 
-    The frames are the subclass's (:class:`VirtualMitNode`;
-    :class:`cosim.hil.cia402.VirtualCia402Node`;
-    :class:`cosim.hil.sca.VirtualScaNode`): it calls :meth:`_command`
+    The frames are the subclass's (:class:`~cosim.hil.protocols.mit.node.VirtualMitNode`;
+    :class:`~cosim.hil.protocols.cia402.node.VirtualCia402Node`;
+    :class:`~cosim.hil.protocols.sca.node.VirtualScaNode`): it calls :meth:`_command`
     when a joint's command arrives, sets ``p_des``, ``v_des``, ``kp``,
     ``kd``, ``tau_ff`` and ``enabled``, and :meth:`_after_round` after a
     reply round.
@@ -331,70 +326,15 @@ class VirtualDriveNode:
         return self.stats
 
 
-class VirtualMitNode(VirtualDriveNode):
-    """MIT drives for ``protocol.motor_ids`` over one bus (see the module docstring).
-
-    Parameters are those of :class:`VirtualDriveNode`; ``protocol`` is a
-    :class:`MitProtocol` (motor ids, models, master id and reply length).
-    """
-
-    # ----------------------------------------------------------------- frames
-    def _apply(self, msg: can.Message) -> int | None:
-        """Take one frame into the drive state (no plant step); the joint to reply for, or None."""
-        j = self._joint_of(msg)
-        if j is None:
-            return None
-        data = bytes(msg.data)
-        kind = special_frame_kind(data)
-        if kind is not None:
-            self.stats.specials += 1
-            if kind == "enter":
-                self.enabled[j] = True
-            elif kind == "exit":
-                self.enabled[j] = False
-            else:
-                self.zero_offset[j] = self.q[j]
-            self._update_active()
-        elif len(data) == 8:
-            cmd = decode_command(self.protocol.models[j], data)
-            self.p_des[j], self.v_des[j] = cmd.position + self.zero_offset[j], cmd.velocity
-            self.kp[j], self.kd[j], self.tau_ff[j] = cmd.kp, cmd.kd, cmd.torque
-            self._command(j)
-        else:
-            self.stats.malformed += 1
-        return j
-
-    def handle(self, msgs: can.Message | Sequence[can.Message]) -> int:
-        """Process frames that arrived together; reply once per frame addressed to a motor. Returns the replies sent.
-
-        The plant is advanced to the arrival time under the previous commands,
-        then the new commands take effect.
-        """
-        if isinstance(msgs, can.Message):
-            msgs = (msgs,)
-        self.advance(self.clock())
-        joints = [j for j in (self._apply(m) for m in msgs) if j is not None]
-        if joints:
-            tau = self._torque()
-            self._send_sensor_frames()
-            for j in joints:
-                self._reply(j, tau[j])
-            self._after_round()
-        return len(joints)
-
-    def _reply(self, j: int, tau: float) -> None:
-        model = self.protocol.models[j]
-        q = self.q[j] - self.zero_offset[j]
-        if self.protocol.reply_bytes == 8:
-            payload = encode_reply(model, self.protocol.motor_ids[j], q, self.qd[j], tau, self.temperature_c, int(self.error_code[j]))
-        else:
-            payload = encode_reply(model, self.protocol.motor_ids[j], q, self.qd[j], tau)
-        self.bus.send(can.Message(arbitration_id=self.protocol.master_id, data=payload, is_extended_id=False))
-        self.stats.replies += 1
+def _node_and_protocol(protocol: str, protocol_options: dict[str, Any]) -> tuple[type, Any]:
+    """The virtual node class and the protocol instance registered under ``protocol``."""
+    entry = protocol_entry(protocol)
+    return entry.load_node(), entry.create(**protocol_options)
 
 
-def run_virtual_mit_node(
+def run_virtual_node(
     bus_config: BusConfig,
+    protocol: str,
     protocol_options: dict[str, Any],
     plant_factory: Callable[[], JointPlant],
     stop_event: Any,
@@ -404,14 +344,16 @@ def run_virtual_mit_node(
     fault_config: dict[str, Any] | None = None,
     duration_s: float | None = None,
 ) -> None:
-    """``multiprocessing.Process`` target: open the bus, serve until ``stop_event`` is set.
+    """``multiprocessing.Process`` target: open the bus, serve as ``protocol``'s drives until ``stop_event`` is set.
 
     Parameters
     ----------
     bus_config : BusConfig
         The node's bus.
+    protocol : str
+        The drives' protocol by name (:mod:`cosim.hil.protocols`).
     protocol_options : dict
-        Keyword arguments of :class:`MitProtocol` (``model``, ``motor_ids``, ...).
+        Keyword arguments of the protocol (``model``, ``motor_ids``, ...).
     plant_factory : callable
         Picklable zero-argument callable returning the plant (e.g.
         ``functools.partial(DampedJointPlant, n_joints=2)``).
@@ -420,7 +362,7 @@ def run_virtual_mit_node(
     stats_out : multiprocessing.Queue, optional
         Receives the :class:`NodeStats` as a dict at the end.
     command_timeout_s : float
-        See :class:`VirtualMitNode` [s].
+        See :class:`VirtualDriveNode` [s].
     fault_config : dict, optional
         Faults injected on the node's own bus (:mod:`cosim.hil.faults`), e.g.
         ``{"stop_after_s": 0.5}`` for a node that stops mid-run.
@@ -431,12 +373,12 @@ def run_virtual_mit_node(
 
     # python-can's socketcand client logs a warning whenever a frame spans two TCP reads
     logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
-    protocol = MitProtocol(**protocol_options)
+    node_cls, proto = _node_and_protocol(protocol, protocol_options)
     bus = open_bus(bus_config)
     if fault_config:
-        bus = FaultInjectingBus(bus, fault_config, node_of=protocol.node_of)
+        bus = FaultInjectingBus(bus, fault_config, node_of=proto.node_of)
     try:
-        node = VirtualMitNode(bus, protocol, plant_factory(), command_timeout_s=command_timeout_s)
+        node = node_cls(bus, proto, plant_factory(), command_timeout_s=command_timeout_s)
         time.sleep(0.05)  # let the hub finish the handshake before the first frame
         if ready_event is not None:
             ready_event.set()
@@ -447,9 +389,10 @@ def run_virtual_mit_node(
         bus.shutdown()
 
 
-def run_hub_with_mit_node(
+def run_hub_with_node(
     port_out: Any,
     stop_event: Any,
+    protocol: str,
     protocol_options: dict[str, Any],
     plant_factory: Callable[[], JointPlant],
     channel: str = "vcan0",
@@ -459,44 +402,27 @@ def run_hub_with_mit_node(
     realtime_priority: int | None = None,
     hold_until_command: bool = False,
     disable_gc: bool = False,
-    protocol: str = "mit",
 ) -> None:
-    """Process target: a hub on 127.0.0.1 with the virtual node inside it (no TCP hop for the node).
+    """Process target: a hub on 127.0.0.1 with the virtual node of ``protocol`` inside it (no TCP hop for the node).
 
-    ``protocol`` is the drives' protocol: ``"mit"`` (:class:`VirtualMitNode`,
-    ``protocol_options`` of :class:`MitProtocol`), ``"cia402"``
-    (:class:`cosim.hil.cia402.VirtualCia402Node`, ``protocol_options`` of
-    :class:`cosim.hil.protocols.cia402_protocol.Cia402Protocol`) or ``"sca"``
-    (:class:`cosim.hil.sca.VirtualScaNode`, ``protocol_options`` of
-    :class:`cosim.hil.protocols.sca_protocol.ScaProtocol`).
+    ``protocol`` is the drives' protocol by name; the registry gives its
+    virtual node class and its protocol, built from ``protocol_options``.
 
     The controller reaches it with the stock socketcand client on the port put
     in ``port_out``. ``spin`` makes the hub poll without sleeping (lower and
     steadier latency at the cost of one busy core); ``realtime_priority``
     attempts ``SCHED_FIFO`` for this process (quiet fallback);
-    ``hold_until_command`` see :class:`VirtualMitNode`; ``disable_gc`` turns
+    ``hold_until_command`` see :class:`VirtualDriveNode`; ``disable_gc`` turns
     Python's cyclic garbage collector off while serving (no collection
     pauses; reference counting still frees memory). The plant's
     ``sensor_frames()`` (if any) are sent with every reply round and its
-    ``recorded()`` (if any) is returned in the statistics as ``plant_record``.
+    ``recorded()`` (if any) is returned in the statistics as ``plant_record``,
+    the node's ``extra_stats()`` (if any) with the counters.
     """
     from .hub import SocketcandHub
     from .realtime import try_realtime_priority
 
-    if protocol == "mit":
-        node_cls, proto = VirtualMitNode, MitProtocol(**protocol_options)
-    elif protocol == "cia402":
-        from .cia402 import VirtualCia402Node
-        from .protocols.cia402_protocol import Cia402Protocol
-
-        node_cls, proto = VirtualCia402Node, Cia402Protocol(**protocol_options)
-    elif protocol == "sca":
-        from .protocols.sca_protocol import ScaProtocol
-        from .sca import VirtualScaNode
-
-        node_cls, proto = VirtualScaNode, ScaProtocol(**protocol_options)
-    else:
-        raise HILError(f"virtual node: protocol {protocol!r}: the virtual node speaks 'mit', 'cia402' and 'sca'")
+    node_cls, proto = _node_and_protocol(protocol, protocol_options)
     try_realtime_priority(realtime_priority)
 
     hub = SocketcandHub(port=0)
@@ -533,20 +459,21 @@ def run_hub_with_mit_node(
             stats_out.put(out)
 
 
-def start_hub_with_mit_node(
+def start_hub_with_node(
+    protocol: str,
     protocol_options: dict[str, Any],
     plant_factory: Callable[[], JointPlant],
     ctx: Any = None,
     **kwargs: Any,
 ) -> tuple[Any, Any, int, Any]:
-    """Start :func:`run_hub_with_mit_node` in its own process; return ``(process, stop_event, port, stats_queue)``."""
+    """Start :func:`run_hub_with_node` in its own process; return ``(process, stop_event, port, stats_queue)``."""
     import multiprocessing
 
     ctx = ctx or multiprocessing.get_context("spawn")
     q, stats, stop = ctx.Queue(), ctx.Queue(), ctx.Event()
     proc = ctx.Process(
-        target=run_hub_with_mit_node,
-        args=(q, stop, protocol_options, plant_factory),
+        target=run_hub_with_node,
+        args=(q, stop, protocol, protocol_options, plant_factory),
         kwargs={**kwargs, "stats_out": stats},
         name="can-hub-node",
         daemon=True,

@@ -1,8 +1,8 @@
 """A virtual INNFOS / MINTASCA SCA node: SCA actuators in current mode, played by a plant behind the bus.
 
 :class:`VirtualScaNode` answers on a bus like SCA drives for the actuator
-ids of a :class:`~cosim.hil.protocols.sca_protocol.ScaProtocol` (frames,
-codes and scales of :mod:`cosim.hil.protocols.sca`, whose drive-side
+ids of a :class:`~cosim.hil.protocols.sca.protocol.ScaProtocol` (frames,
+codes and scales of :mod:`cosim.hil.protocols.sca.codec`, whose drive-side
 encoders and request decoder it uses). Every frame, both ways, has the
 actuator id as arbitration id; byte 0 is the command:
 
@@ -28,7 +28,7 @@ request        effect                                         reply
   and in current mode**; enabling, disabling and a mode write clear the set
   point (one sent while disabled does not act after the enable);
 * the **CVP** reply (``94``) carries the plant's state in the actuator's
-  units, as :class:`~cosim.hil.protocols.sca_protocol.ScaProtocol` reads
+  units, as :class:`~cosim.hil.protocols.sca.protocol.ScaProtocol` reads
   them: the position in motor revolutions ``q / (2 pi / gear_ratio)``, the
   velocity in motor RPM, and the current ``tau / k_t`` of the torque
   applied from now on (at the plant's joint, the gearbox output);
@@ -53,8 +53,8 @@ request        effect                                         reply
   ``unsupported``; neither is answered.
 
 The dynamics (torque, command timeout, plant stepping) are
-:class:`~cosim.hil.node.VirtualDriveNode`'s; started by
-:func:`cosim.hil.node.run_hub_with_mit_node` with ``protocol="sca"``.
+:class:`~cosim.hil.virtual_node.VirtualDriveNode`'s; started by
+:func:`cosim.hil.virtual_node.run_hub_with_node` with ``protocol="sca"``.
 """
 
 from __future__ import annotations
@@ -64,9 +64,9 @@ from typing import Any, Sequence
 import can
 import numpy as np
 
-from ..errors import HILError
-from .node import JointPlant, VirtualDriveNode
-from .protocols.sca import (
+from ....errors import HILError
+from ...virtual_node import JointPlant, VirtualDriveNode
+from .codec import (
     HEARTBEAT,
     MODE_CURRENT,
     READ_CURRENT_SCALE,
@@ -84,6 +84,7 @@ from .protocols.sca import (
     encode_r1_reply,
     encode_r2_reply,
 )
+from .protocol import ScaProtocol
 
 __all__ = ["VirtualScaNode"]
 
@@ -91,15 +92,15 @@ __all__ = ["VirtualScaNode"]
 class VirtualScaNode(VirtualDriveNode):
     """SCA actuators for ``protocol.motor_ids`` over one bus, hosting one plant for all their joints (module docstring).
 
-    Parameters are those of :class:`~cosim.hil.node.VirtualDriveNode`;
-    ``protocol`` is a :class:`~cosim.hil.protocols.sca_protocol.ScaProtocol`
+    Parameters are those of :class:`~cosim.hil.virtual_node.VirtualDriveNode`;
+    ``protocol`` is a :class:`~cosim.hil.protocols.sca.protocol.ScaProtocol`
     (actuator ids and models: current full scale, gear ratio, torque
     constant and peak torque of every joint).
     """
 
     def __init__(self, bus: Any, protocol: Any, plant: JointPlant, **kwargs: Any):
-        if getattr(protocol, "name", None) != "sca" or not hasattr(protocol, "models"):
-            raise HILError(f"virtual SCA node: protocol {protocol!r} is not an SCA protocol (cosim.hil.protocols.sca_protocol.ScaProtocol)")
+        if not isinstance(protocol, ScaProtocol):
+            raise HILError(f"virtual SCA node: protocol {protocol!r} is not an SCA protocol (cosim.hil.protocols.sca.protocol.ScaProtocol)")
         super().__init__(bus, protocol, plant, **kwargs)
         models = protocol.models
         self._ifs = tuple(float(m.current_full_scale) for m in models)

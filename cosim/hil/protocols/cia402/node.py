@@ -47,29 +47,15 @@ import numpy as np
 from canopen import objectdictionary as od
 from canopen.objectdictionary import datatypes as dt
 
-from ..errors import HILError
-from .node import DampedJointPlant, JointPlant, VirtualDriveNode
+from ....errors import HILError
+from ...virtual_node import DampedJointPlant, JointPlant, VirtualDriveNode
+from .codec import INCREMENTS_PER_RAD, MODE_CST, STATUS
 
 __all__ = [
     "CIA402_EDS", "build_drive_od", "SimulatedCia402Drive", "VirtualCia402Node", "run_cia402_drive",
-    "INCREMENTS_PER_RAD", "STATUS",
 ]
 
 CIA402_EDS = Path(__file__).resolve().parent / "data" / "cia402_drive.eds"
-INCREMENTS_PER_RAD = 10_000.0
-MODE_CST = 10
-
-# statusword values (CiA 402, table of device states; canopen State402.SW_MASK)
-STATUS = {
-    "NOT READY TO SWITCH ON": 0x00,
-    "SWITCH ON DISABLED": 0x40,
-    "READY TO SWITCH ON": 0x21,
-    "SWITCHED ON": 0x23,
-    "OPERATION ENABLED": 0x27,
-    "QUICK STOP ACTIVE": 0x07,
-    "FAULT REACTION ACTIVE": 0x0F,
-    "FAULT": 0x08,
-}
 
 
 def _var(name: str, index: int, sub: int, dtype: int, access: str, default: int) -> od.ODVariable:
@@ -321,7 +307,7 @@ class VirtualCia402Node(VirtualDriveNode):
     ``canopen.Network`` without a listener thread, in the caller's thread (the
     hub's), so every answer goes out from :meth:`handle`. What differs from
     the stand-alone drive is the plant, shared and timed as in
-    :class:`~cosim.hil.node.VirtualMitNode`:
+    :class:`~cosim.hil.protocols.mit.node.VirtualMitNode`:
 
     * at each **SYNC** the plant is first advanced to the SYNC's arrival
       under the torque in effect, the drives' TPDOs carry the plant's
@@ -339,8 +325,8 @@ class VirtualCia402Node(VirtualDriveNode):
       "commands"``: one plant tick per SYNC round);
     * the plant's sensor frames (if any) go out at each SYNC, before the TPDOs.
 
-    Parameters are those of :class:`~cosim.hil.node.VirtualDriveNode`;
-    ``protocol`` is a :class:`~cosim.hil.protocols.cia402_protocol.Cia402Protocol`
+    Parameters are those of :class:`~cosim.hil.virtual_node.VirtualDriveNode`;
+    ``protocol`` is a :class:`~cosim.hil.protocols.cia402.protocol.Cia402Protocol`
     (node ids, rated and max torques; the drives' object dictionaries are
     set from it).
     """
@@ -435,7 +421,7 @@ def run_cia402_drive(
     """
     import logging
 
-    from .bus import open_bus
+    from ...bus import open_bus
 
     logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
     network = canopen.Network(open_bus(bus_config))

@@ -1,18 +1,17 @@
 """The MIT protocol for a set of joints: frames for the real-time loop and the node.
 
-:class:`MitProtocol` binds the pure codec of :mod:`cosim.hil.protocols.mit`
+:class:`MitProtocol` binds the pure codec of :mod:`cosim.hil.protocols.mit.codec`
 to motor ids and per-joint models. Joint ``i`` is motor ``motor_ids[i]``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from . import ProtocolError
-from .mit import (
+from ..base import ActuatorProtocol, FrameShape, ProtocolError
+from .codec import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
     SET_ZERO,
@@ -23,26 +22,10 @@ from .mit import (
     get_mit_model,
 )
 
-__all__ = ["MitProtocol", "FrameShape"]
+__all__ = ["MitProtocol"]
 
 
-@dataclass(frozen=True)
-class FrameShape:
-    """Shape of one frame for the bus-load estimate.
-
-    Parameters
-    ----------
-    payload_bytes : int
-        Data length [byte].
-    extended_id : bool
-        29-bit identifier.
-    """
-
-    payload_bytes: int
-    extended_id: bool = False
-
-
-class MitProtocol:
+class MitProtocol(ActuatorProtocol):
     """MIT mini-cheetah protocol for ``len(motor_ids)`` joints.
 
     Parameters
@@ -58,6 +41,7 @@ class MitProtocol:
     """
 
     name = "mit"
+    model_option = "model"  # the scenario's [hil] model
 
     def __init__(
         self,
@@ -158,3 +142,10 @@ class MitProtocol:
     def frames_per_cycle(self) -> list[FrameShape]:
         """Frames on the bus per control cycle: one command and one reply per joint."""
         return [FrameShape(8), FrameShape(self.reply_bytes)] * self.n_joints
+
+    def frame_ids(self) -> set[int]:
+        """Every arbitration id the protocol uses: the motor ids and the master id of the replies."""
+        return {*self.motor_ids, self.master_id}
+
+    def describe(self) -> dict[str, Any]:
+        return {"protocol": self.name, "motor_ids": list(self.motor_ids), "models": [m.name for m in self.models]}

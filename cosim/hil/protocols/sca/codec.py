@@ -143,7 +143,7 @@ import struct
 from dataclasses import dataclass
 from typing import Mapping
 
-from . import ProtocolError
+from ..base import ProtocolError
 
 __all__ = [
     "ScaModel",

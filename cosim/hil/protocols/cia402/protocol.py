@@ -1,21 +1,11 @@
 """CANopen CiA 402 drives in cyclic synchronous torque (CST) mode, for the real-time loop.
 
 :class:`Cia402Protocol` is the loop's view of ``N`` CiA 402 drives (node ids
-``node_ids``), the frames of :mod:`cosim.hil.cia402`'s simulated drive and of
-any drive with the same PDO mapping:
-
-==========  ============  ===========================================  =======
-frame       COB-ID        payload (little-endian)                      bytes
-==========  ============  ===========================================  =======
-RPDO1       0x200 + id    controlword 0x6040 (u16), target torque       4
-                          0x6071 (i16, per mille of rated torque 0x6076)
-SYNC        0x080         (empty), once per cycle after the RPDOs       0
-TPDO1       0x180 + id    statusword 0x6041 (u16), torque actual        4
-                          value 0x6077 (i16, per mille)
-TPDO2       0x280 + id    position actual value 0x6064 (i32,            8
-                          increments), velocity actual value 0x606C
-                          (i32, increments/s)
-==========  ============  ===========================================  =======
+``node_ids``), the frames of :mod:`cosim.hil.protocols.cia402.node`'s simulated
+drive and of any drive with the same PDO mapping (the frames' layouts are in
+:mod:`cosim.hil.protocols.cia402.codec`): RPDO1 (controlword, target torque),
+SYNC once per cycle after the RPDOs, TPDO1 (statusword, torque actual) and
+TPDO2 (position and velocity actual).
 
 A cycle's command is the RPDO of every drive then one SYNC; at the SYNC each
 drive applies its target torque and answers with TPDO1 then TPDO2 (both
@@ -48,30 +38,36 @@ from typing import Any, Sequence
 import can
 import numpy as np
 
-from . import ProtocolError
-from .mit_protocol import FrameShape
+from ..base import ActuatorProtocol, FrameShape, ProtocolError
+from .codec import (
+    CW_ENABLE,
+    CW_QUICK_STOP,
+    CW_SHUTDOWN,
+    CW_SWITCH_ON,
+    INCREMENTS_PER_RAD,
+    MODE_CST,
+    NMT_ID,
+    RPDO1,
+    RPDO1_BASE,
+    SDO_ANSWER_BASE,
+    SDO_REQUEST_BASE,
+    SYNC_ID,
+    TPDO1,
+    TPDO1_BASE,
+    TPDO2,
+    TPDO2_BASE,
+    Cia402FrameError,
+    SdoAbortError,
+    encode_sdo_download,
+    encode_sdo_upload,
+)
 
-__all__ = ["Cia402Protocol", "Cia402FrameError", "SdoAbortError", "INCREMENTS_PER_RAD"]
+__all__ = ["Cia402Protocol"]
 
-INCREMENTS_PER_RAD = 10_000.0  # position encoder of cosim.hil.cia402's drive [increments/rad]
-MODE_CST = 10
-CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE, CW_QUICK_STOP = 0x06, 0x07, 0x0F, 0x02
-SYNC_ID = 0x080
-
-_CMD = struct.Struct("<Hh")
-_TPDO1 = struct.Struct("<Hh")
-_TPDO2 = struct.Struct("<ii")
+_CMD, _TPDO1, _TPDO2 = RPDO1, TPDO1, TPDO2
 
 
-class Cia402FrameError(ProtocolError):
-    """A frame on a PDO id of the configured drives that cannot be decoded."""
-
-
-class SdoAbortError(ProtocolError):
-    """A drive refused or did not answer an SDO transfer during :meth:`Cia402Protocol.configure`."""
-
-
-class Cia402Protocol:
+class Cia402Protocol(ActuatorProtocol):
     """CiA 402 drives in cyclic synchronous torque mode (see the module docstring).
 
     Parameters
@@ -91,6 +87,8 @@ class Cia402Protocol:
     """
 
     name = "cia402"
+    id_option = "node_ids"
+    commands_without_reply = True  # the RPDOs: only the SYNC is answered
 
     def __init__(
         self,
@@ -130,8 +128,8 @@ class Cia402Protocol:
         self.velocity_min, self.velocity_max = np.full(n, -lim), np.full(n, lim)
         self.kp_max = np.zeros(n)  # CST: torque only
         self.kd_max = np.zeros(n)
-        self._tpdo1 = {0x180 + i: j for j, i in enumerate(ids)}
-        self._tpdo2 = {0x280 + i: j for j, i in enumerate(ids)}
+        self._tpdo1 = {TPDO1_BASE + i: j for j, i in enumerate(ids)}
+        self._tpdo2 = {TPDO2_BASE + i: j for j, i in enumerate(ids)}
         self._status = np.zeros(n, dtype=int)
         self._torque = np.zeros(n)
         self.controlword = CW_ENABLE
@@ -149,7 +147,7 @@ class Cia402Protocol:
         torque); position, velocity, kp and kd are ignored (CST).
         """
         cw = self.controlword
-        out = [(0x200 + i, _CMD.pack(cw, self._torque_code(j, torque[j]))) for j, i in enumerate(self.node_ids)]
+        out = [(RPDO1_BASE + i, _CMD.pack(cw, self._torque_code(j, torque[j]))) for j, i in enumerate(self.node_ids)]
         out.append((SYNC_ID, b""))
         return out
 
@@ -164,7 +162,7 @@ class Cia402Protocol:
 
     def exit_frames(self) -> list[tuple[int, bytes]]:
         """Quick stop with zero torque to every drive (the emergency stop)."""
-        return [(0x200 + i, _CMD.pack(CW_QUICK_STOP, 0)) for i in self.node_ids]
+        return [(RPDO1_BASE + i, _CMD.pack(CW_QUICK_STOP, 0)) for i in self.node_ids]
 
     def parse_reply(self, arbitration_id: int, data: bytes):
         """``(joint, position, velocity, torque, error)`` at a TPDO2, ``()`` at a TPDO1, ``None`` for other frames.
@@ -193,7 +191,7 @@ class Cia402Protocol:
 
     def node_of(self, arbitration_id: int, data: bytes) -> int:
         """The node that sent a frame: the node id of a PDO, EMCY, SDO or heartbeat; 0 for NMT and SYNC."""
-        if arbitration_id in (0x000, SYNC_ID):
+        if arbitration_id in (NMT_ID, SYNC_ID):
             return 0
         return arbitration_id & 0x7F
 
@@ -204,12 +202,8 @@ class Cia402Protocol:
     # ------------------------------------------------------------------ set-up
     def _sdo(self, bus: can.BusABC, node: int, index: int, sub: int, value: int | None, size: int = 4) -> int:
         """Expedited SDO download (``value`` given) or upload; returns the uploaded value."""
-        if value is None:
-            req = bytes([0x40]) + struct.pack("<HB", index, sub) + bytes(4)
-        else:
-            cmd = {1: 0x2F, 2: 0x2B, 4: 0x23}[size]
-            req = bytes([cmd]) + struct.pack("<HB", index, sub) + int(value).to_bytes(4, "little", signed=value < 0)
-        bus.send(can.Message(arbitration_id=0x600 + node, data=req, is_extended_id=False))
+        req = encode_sdo_upload(index, sub) if value is None else encode_sdo_download(index, sub, value, size)
+        bus.send(can.Message(arbitration_id=SDO_REQUEST_BASE + node, data=req, is_extended_id=False))
         deadline = time.monotonic() + self.sdo_timeout_s
         what = f"CiA 402 drive {node}: SDO {'write' if value is not None else 'read'} {index:#06x}:{sub}"
         while True:
@@ -217,7 +211,7 @@ class Cia402Protocol:
             if left <= 0:
                 raise SdoAbortError(f"{what}: no answer within {self.sdo_timeout_s} s")
             msg = bus.recv(timeout=left)
-            if msg is None or msg.arbitration_id != 0x580 + node or len(msg.data) != 8:
+            if msg is None or msg.arbitration_id != SDO_ANSWER_BASE + node or len(msg.data) != 8:
                 continue
             d = bytes(msg.data)
             if struct.unpack_from("<HB", d, 1) != (index, sub):
@@ -270,7 +264,7 @@ class Cia402Protocol:
                     f"but protocol_options rated_torque is {self.rated_torque[j]:g} N.m"
                 )
         for node in self.node_ids:  # NMT start: PDOs and SYNC from now on
-            bus.send(can.Message(arbitration_id=0x000, data=bytes([0x01, node]), is_extended_id=False))
+            bus.send(can.Message(arbitration_id=NMT_ID, data=bytes([0x01, node]), is_extended_id=False))
         time.sleep(0.01)
         deadline = time.monotonic() + timeout_s
         for node in self.node_ids:
@@ -289,7 +283,7 @@ class Cia402Protocol:
 
     def frame_ids(self) -> set[int]:
         """Every COB-ID the protocol uses: NMT, SYNC, and per drive EMCY, TPDO1/2, RPDO1, SDO and heartbeat."""
-        ids = {0x000, SYNC_ID}
+        ids = {NMT_ID, SYNC_ID}
         for i in self.node_ids:
             ids |= {0x080 + i, 0x180 + i, 0x200 + i, 0x280 + i, 0x580 + i, 0x600 + i, 0x700 + i}
         return ids

@@ -1,0 +1,573 @@
+"""One ``cosim hil`` run: a scenario's controller in real time against actuators on a CAN bus.
+
+:class:`HILSession` is the run's life cycle, in the order of its methods:
+
+1. **construction** validates the scenario's ``[hil]`` table and the
+   protocol (looked up by name in :mod:`cosim.hil.protocols`), splits the
+   scenario at the bus and holds the result in a frozen :class:`HILConfig`;
+   nothing is started and nothing is written;
+2. :meth:`HILSession.open` starts the pieces, each closed by
+   :meth:`HILSession.close` whatever happens next: the offload worker, the
+   controller side (its master initialised; ``results.csv`` is open from
+   here on), the virtual node (``--bus virtual``), the trace and the bus;
+3. :meth:`HILSession.run` runs the real-time loop, closes everything, then
+   judges the run and writes ``manifest.json``; it returns the manifest.
+
+The session is a context manager (``with HILSession(...) as s: s.run()``);
+:func:`cosim.hil.runner.run_hil` is that, in one call. The timing and the
+semantics of the run are those described in :mod:`cosim.hil.runner`.
+"""
+
+from __future__ import annotations
+
+import gc
+import logging
+import time as _time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import CosimError, HILError
+from ..master import Master, System
+from ..scenario.config import Scenario, load_scenario
+from ..scenario.recorder import package_versions, read_csv, write_manifest
+from ..scenario.runner import _judge_run, build_system
+from ..timebase import hz_to_period_ns
+from .protocols import protocol_entry
+from .split import DeferredCSVSink, FeedbackSource, HILSpec, merge_node_record, plant_factory, split_connections
+
+__all__ = ["HILConfig", "HILSession"]
+
+@dataclass(frozen=True)
+class HILConfig:
+    """What a :class:`HILSession` runs, validated at its construction.
+
+    Parameters
+    ----------
+    scenario_path : str
+        The scenario file, resolved.
+    out : pathlib.Path
+        Results folder.
+    bus : str
+        ``"virtual"`` or the path of a bus TOML file.
+    overrides : dict or None
+        Scenario overrides (``--set``).
+    variant : str or None
+        Scenario variant.
+    scenario : Scenario
+        The loaded scenario.
+    spec : HILSpec
+        Its ``[hil]`` table.
+    side : tuple of str
+        The plant-side components, the robot first.
+    period_ns : int
+        Loop period [ns].
+    stop_ns : int
+        Run length [ns] (the stop time, or ``--duration``).
+    protocol_options : dict
+        Keyword arguments of the protocol (from ``[hil]``, as the protocol
+        declares them), for the loop's protocol and the virtual node's.
+    """
+
+    scenario_path: str
+    out: Path
+    bus: str
+    overrides: dict | None
+    variant: str | None
+    scenario: Scenario
+    spec: HILSpec
+    side: tuple[str, ...]
+    period_ns: int
+    stop_ns: int
+    protocol_options: dict[str, Any]
+
+    @property
+    def n_ticks(self) -> int:
+        """Controller ticks of the run [1]."""
+        return self.stop_ns // self.period_ns
+
+    @property
+    def virtual(self) -> bool:
+        """The bus is the virtual node's (``--bus virtual``)."""
+        return self.bus == "virtual"
+
+    def plant_arg(self) -> str | tuple[str, ...]:
+        """The plant side as :class:`~cosim.hil.split.ScenarioJointPlant` takes it."""
+        return self.side if len(self.side) > 1 else self.spec.plant
+
+
+class _ControllerSide:
+    """The controller side as the loop's controller: feedback in, master ticks, torque commands out.
+
+    Called once before cycle 0 (``t = 0``: tick 0) and once per cycle ``k``
+    (tick ``k + 1``); after cycles the loop skipped it catches up with the
+    wall clock by up to ``max_catch_up`` more ticks. An error in a tick is
+    kept (:attr:`error`) and zero torque returned: the loop goes on to its
+    safe state and the error is reported after the run.
+    """
+
+    def __init__(
+        self, master: Master, n_ticks: int, period_ns: int, n_joints: int, source: FeedbackSource | None,
+        feedback_map: list, command_map: list, stand_ins: list, slow_every: int | None, max_catch_up: int,
+        collect_due: Any = None,
+    ):
+        self.master, self.n_ticks, self.period_s, self.period_ns = master, n_ticks, period_ns / 1e9, period_ns
+        self.source, self.feedback_map, self.command_map = source, feedback_map, command_map
+        self.stand_ins, self.slow_every, self.max_catch_up = stand_ins, slow_every, max_catch_up
+        self.collect_due = collect_due  # cosim.hil.offload.collect_due, with stand-ins
+        self.k = 0  # ticks taken
+        self.cmd = np.zeros(n_joints)
+        self.n_joints = n_joints
+        self.error: BaseException | None = None
+        self.caught_up = 0
+        self.first_ticks_s: list[float] = []
+        self.slow_cycles: list[int] = []  # cycles in which a slower component steps
+        self.loop: Any = None
+
+    def done(self) -> bool:
+        """Every tick taken, or a tick failed."""
+        return self.k >= self.n_ticks or self.error is not None
+
+    def __call__(self, t: float, fb) -> np.ndarray:
+        if self.error is not None or self.k >= self.n_ticks:
+            return self.cmd
+        if self.source is not None:
+            y = self.source.y
+            for i, (kind, j) in self.feedback_map:
+                y[i] = float(fb.q[j] if kind == "q" else fb.qd[j] if kind == "qd" else fb.tau[j])
+        # tick 0 before cycle 0 (t = 0), tick k + 1 in cycle k; after skipped cycles
+        # the controller catches up with the wall clock (the node's plant follows it)
+        max_catch_up = self.max_catch_up
+        target = 1 if t <= 0.0 or not max_catch_up else min(self.n_ticks, int(t / self.period_s) + 2, self.k + 1 + max_catch_up)
+        t_call = _time.perf_counter()
+        if t > 0.0 and self.slow_every is not None and self.loop is not None:
+            if any((self.k + i) % self.slow_every == 0 for i in range(max(1, target - self.k))):
+                self.slow_cycles.append(self.loop.cycle)
+        try:
+            while True:
+                if self.stand_ins:  # offloaded steps' outputs, before the tick that publishes them
+                    self.collect_due(self.stand_ins, self.k * self.period_ns)
+                self.master.tick(self.k)
+                self.k += 1
+                if self.k >= target:
+                    break
+                self.caught_up += 1
+        except Exception as exc:  # the loop goes to its safe state; the error is reported after
+            self.error = exc
+            return np.zeros(self.n_joints)
+        if self.k <= 3:
+            self.first_ticks_s.append(_time.perf_counter() - t_call)
+        cmd = self.cmd
+        for lst, i, j in self.command_map:
+            cmd[j] = lst[i]
+        return cmd
+
+
+class HILSession:
+    """One run of a scenario's controller over CAN (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : str or pathlib.Path
+        The scenario file (with a ``[hil]`` table).
+    out_dir : str or pathlib.Path
+        Results folder (``results.csv``, ``manifest.json``, ``trace.asc``).
+    bus : str
+        ``"virtual"`` (a virtual node hosting the plant side) or a bus TOML file.
+    overrides : dict, optional
+        Scenario overrides.
+    variant : str, optional
+        Scenario variant.
+    duration : float, optional
+        Run this long instead of the stop time [s].
+
+    Raises
+    ------
+    ScenarioError
+        A bad ``[hil]`` table.
+    HILError
+        A signal crossing the bus that no frame carries, a protocol that
+        cannot be built from the options or has no virtual node for
+        ``--bus virtual``.
+    """
+
+    def __init__(
+        self,
+        scenario: str | Path,
+        out_dir: str | Path,
+        bus: str = "virtual",
+        overrides: dict | None = None,
+        variant: str | None = None,
+        duration: float | None = None,
+    ):
+        path = str(Path(scenario).resolve())
+        scn = load_scenario(path, overrides, variant)
+        spec = HILSpec.from_scenario(scn)
+        entry = protocol_entry(spec.protocol)
+        self.config = HILConfig(
+            scenario_path=path, out=Path(out_dir), bus=bus, overrides=overrides, variant=variant, scenario=scn,
+            spec=spec, side=tuple(spec.plant_side or (spec.plant,)),
+            period_ns=hz_to_period_ns(spec.rate_hz, "hil.rate_hz"),
+            stop_ns=scn.stop_ns if duration is None else round(duration * 1e9),
+            protocol_options=entry.options_from_hil(spec.motor_ids, spec.model, dict(spec.protocol_options)),
+        )
+        self.config.out.mkdir(parents=True, exist_ok=True)
+        self.system, self.checksums = build_system(scn)
+        (_, self.allowed_out, self.allowed_in, self.feedback, self.commands,
+         self.sensors) = split_connections(self.system, spec, scn.label)
+        options = self.config.protocol_options
+        if self.config.virtual:
+            entry.load_node()  # a protocol without a virtual node is refused here
+        try:
+            self.protocol = entry.create(**options)
+        except TypeError as exc:
+            raise HILError(f"scenario {scn.label}: hil.protocol_options for {spec.protocol!r}: {exc}") from exc
+        # pieces started by open(), stopped by close()
+        self.worker: Any = None
+        self.master: Master | None = None
+        self.node: tuple | None = None
+        self.trace: Any = None
+        self.can_bus: Any = None
+        self.node_stats: dict = {}
+        self._opened = self._closed = False
+        self._collect_node_stats = False
+
+    # ------------------------------------------------------------------ open
+    def __enter__(self) -> "HILSession":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def open(self) -> None:
+        """Start every piece: offload worker, controller side, virtual node, trace, bus.
+
+        On an error the pieces started so far stay for :meth:`close` (the
+        context manager calls it): ``results.csv`` keeps its header.
+        """
+        if self._opened:
+            return
+        self._opened = True
+        from .offload import OffloadWorker
+
+        cfg = self.config
+        spec = cfg.spec
+        # python-can's socketcand client logs every frame that spans two TCP reads
+        logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+        # slow controller-side components in a worker process (cosim.hil.offload); started
+        # first, so that it builds its components while this process builds the rest
+        if spec.offload:
+            self.worker = OffloadWorker(cfg.scenario_path, cfg.overrides, cfg.variant, spec.offload, spec.offload_timeout)
+        self._build_controller_side()
+        self._open_bus_side()
+
+    def _build_controller_side(self) -> None:
+        """The controller side's system and master (initialised), the feedback and command maps, the sensor frames."""
+        from .offload import check_offloadable, collect_due, offloaded_stand_in
+        from .sensors import SensorFrameCodec, SensorFrameReceiver
+
+        cfg, spec, full = self.config, self.config.spec, self.system
+        scn, side, period_ns = cfg.scenario, set(cfg.side), cfg.period_ns
+        # what the controller side receives, per plant-side component
+        used: dict[str, list[str]] = {}
+        for c in self.feedback + self.sensors:
+            used.setdefault(c.src, [])
+            if c.src_port not in used[c.src]:
+                used[c.src].append(c.src_port)
+        for ports in used.values():
+            ports.sort()
+        self.sensor_names = tuple(sorted({f"{c.src}.{c.src_port}" for c in self.sensors}))
+
+        # controller side: every component but the plant side, plus feedback sources
+        ctrl = System(f"scenario {scn.label} (controller side)")
+        sources: dict[str, FeedbackSource] = {}
+        for name, ports in used.items():
+            sources[name] = ctrl.add(FeedbackSource(name, tuple(full.components[name].ports[p] for p in ports), period_ns))
+        stand_ins = []
+        for name, comp in full.components.items():
+            if name in spec.offload:
+                stand_ins.append(ctrl.add(offloaded_stand_in(comp, self.worker)))
+            elif name not in side:
+                ctrl.add(comp)
+        for c in full.connections:
+            if c.dst in side:
+                continue
+            ctrl.connect(f"{c.src}.{c.src_port}", f"{c.dst}.{c.dst_port}")
+        for (cname, pname), v in full.input_values.items():
+            if cname not in side:
+                ctrl.input_values[(cname, pname)] = v
+        for key, fn in full.stimuli.items():
+            if key[0] not in side:
+                ctrl.stimuli[key] = fn
+
+        def on_ctrl(ref: str) -> bool:
+            cname, _, port = ref.partition(".")
+            return cname not in side or port in used.get(cname, ())
+
+        if scn.record.signals:
+            record = [r for r in scn.record.signals if on_ctrl(r)] or None
+            self.node_record = tuple(r for r in scn.record.signals if not on_ctrl(r))
+        else:
+            record = None
+            self.node_record = tuple(
+                f"{n}.{p.name}" for n in cfg.side if n != spec.plant or len(cfg.side) > 1
+                for p in full.components[n].output_ports if p.name not in used.get(n, ())
+            ) if spec.sensor_frames else ()
+        if stand_ins:
+            check_offloadable(ctrl, spec.offload, period_ns, scn.method, scn.label)
+        self.stand_ins = stand_ins
+        # rows are formatted and written at the end (a flush during the loop costs a cycle)
+        sink = DeferredCSVSink(cfg.out / "results.csv")
+        master = Master(ctrl, method=scn.method, record=record, record_interval_ns=scn.record.interval_ns, sink=sink)
+        src = sources.get(spec.plant)
+        fb_map = [(src.output_index[p], self.allowed_out[p]) for p in used.get(spec.plant, ()) if p in self.allowed_out] if src else []
+        cmd_map = [
+            (full.components[c.src].y, full.components[c.src].output_index[c.src_port], self.allowed_in[c.dst_port])
+            for c in self.commands
+        ]
+
+        self.codec = None
+        sensor_slots: list[tuple[list, int]] = []
+        if self.sensor_names:
+            self.codec = SensorFrameCodec(self.sensor_names, spec.sensor_base_id)
+            clash = sorted(self.protocol.frame_ids() & set(self.codec.ids))
+            if clash:
+                raise HILError(
+                    f"scenario {scn.label}: hil.sensor_base_id {spec.sensor_base_id:#x}: sensor frame id {clash[0]:#x} "
+                    f"is a frame id of the {spec.protocol} actuators"
+                )
+            for ref in self.sensor_names:
+                cname, _, port = ref.partition(".")
+                sensor_slots.append((sources[cname].y, sources[cname].output_index[port]))
+
+        def store_sensor(i: int, v: float) -> None:
+            lst, idx = sensor_slots[i]
+            lst[idx] = v
+
+        self.receiver = SensorFrameReceiver(self.codec, store_sensor) if self.codec is not None else None
+
+        # ticks at which the controller side's slower components step (an 80 Hz layer: every 10th)
+        slower = [c.period_ns for c in ctrl.components.values() if c.period_ns > period_ns]
+        self.slow_every = min(slower) // period_ns if slower else None
+        self.controller = _ControllerSide(
+            master, cfg.n_ticks, period_ns, len(spec.joints), src, fb_map, cmd_map, stand_ins, self.slow_every,
+            # extra ticks per cycle after skipped cycles (none when the plant counts command rounds)
+            8 if spec.plant_clock == "wall" else 0, collect_due,
+        )
+
+        # initialize the controller side before the loop (it can take a good part of a
+        # second), from the plant side's initial outputs: a local copy of the plant side
+        # is built and initialized for them, as the node does
+        t_init = _time.perf_counter()
+        local = plant_factory(cfg.scenario_path, cfg.overrides, cfg.variant, cfg.plant_arg(), spec.joints)
+        for name, source in sources.items():
+            comp = local.master.system.components[name]
+            for p in used[name]:
+                source.y[source.output_index[p]] = comp.y[comp.output_index[p]]
+        local.master.terminate()
+        del local
+        self.master = master
+        master.initialize(cfg.stop_ns)
+        # from here on results.csv is open: an error before the loop (a bad bus file, a node
+        # that does not start) closes it with what it has and stops what was started
+        if master.base_ns != period_ns:
+            raise HILError(f"scenario {scn.label}: controller-side base tick {master.base_ns} ns is not the loop period {period_ns} ns")
+        self.init_s = _time.perf_counter() - t_init
+
+    def _open_bus_side(self) -> None:
+        """The virtual node (``--bus virtual``) or the bus file, the trace, the loop's configuration and the bus."""
+        from functools import partial
+
+        from .bus import BusConfig, open_bus
+        from .realtime import LoopConfig, WatchdogConfig
+        from .trace import TraceRecorder
+        from .virtual_node import start_hub_with_node
+
+        cfg, spec = self.config, self.config.spec
+        if cfg.virtual:
+            factory = partial(
+                plant_factory, cfg.scenario_path, cfg.overrides, cfg.variant, cfg.plant_arg(), spec.joints,
+                self.sensor_names, self.node_record, spec.sensor_base_id, spec.plant_clock,
+            )
+            self.node = start_hub_with_node(
+                spec.protocol, cfg.protocol_options, factory, command_timeout_s=spec.command_timeout, hold_until_command=True,
+                realtime_priority=10,  # as the loop: the node must not starve behind it (quiet fallback)
+                disable_gc=True,
+            )
+            port = self.node[2]
+            opts: tuple = (("host", "127.0.0.1"), ("port", port))
+            if self.protocol.commands_without_reply:
+                # frames without a reply of their own (CiA 402 RPDOs, SCA set points) go before the one
+                # that asks for the replies: without TCP_NODELAY the client's Nagle holds that one until the
+                # hub's delayed ACK (40 ms) and the node answers in bursts (a reply to every frame carries the ACK)
+                opts += (("tcp_tune", True),)
+            bus_config = BusConfig("socketcand", "vcan0", 1_000_000, opts)
+        else:
+            try:
+                raw = tomllib.loads(Path(cfg.bus).read_text())
+            except (OSError, tomllib.TOMLDecodeError) as exc:
+                raise HILError(f"hil bus file {cfg.bus}: {exc}") from exc
+            bus_config = BusConfig.from_dict(raw)
+        self.trace = TraceRecorder(cfg.out / "trace.asc")
+        self.loop_config = LoopConfig(
+            rate_hz=spec.rate_hz, realtime_priority=10,
+            watchdog=WatchdogConfig(
+                feedback_timeout_s=spec.feedback_timeout, safe_state=spec.safe_state,
+                sensor_timeout_s=spec.sensor_timeout if self.receiver is not None else None,
+            ),
+        )
+        self.wall0 = _time.perf_counter()
+        self.can_bus = open_bus(bus_config)
+
+    # ------------------------------------------------------------------- run
+    def _run_loop(self) -> tuple[str, str, dict]:
+        """The real-time loop with the controller side: ``(status, error, loop statistics)``."""
+        from .realtime import RealTimeLoop
+
+        cfg, spec, ctl = self.config, self.config.spec, self.controller
+        # no cyclic garbage collection during the loop (a full collection can pause it for
+        # tens of ms); reference counting still frees everything else
+        gc.collect()
+        gc.freeze()
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        status, error = "completed", ""
+        try:
+            loop = RealTimeLoop(
+                self.can_bus, self.protocol, ctl, self.loop_config, trace=self.trace,
+                on_foreign=self.receiver.accept if self.receiver is not None else None,
+                extra_frames=self.codec.frames_per_cycle() if self.codec is not None else (),
+                sensor_clock=self.receiver.oldest_frame_time if self.receiver is not None else None,
+            )
+            ctl.loop = loop
+            if spec.plant_clock == "commands":
+                # skipped cycles cost ticks here: run on until the controller has taken them all
+                result = loop.run(1.5 * cfg.n_ticks / spec.rate_hz + 1.0, until=ctl.done)
+            else:
+                result = loop.run(cfg.n_ticks / spec.rate_hz)
+            stats = result.summary()
+            if self.slow_every is not None:
+                stats.update(_slow_cycle_stats(result, ctl.slow_cycles))
+            if stats and self.stand_ins:
+                stats["offload"] = {s.name: s.stats() for s in self.stand_ins}
+        except CosimError as exc:
+            status, error, stats = "failed", str(exc), {}
+        finally:
+            if gc_was_enabled:
+                gc.enable()
+            gc.unfreeze()
+        self._collect_node_stats = True
+        return status, error, stats
+
+    def run(self) -> dict:
+        """Open what is not open yet, run the loop, close everything, judge the run; return the manifest.
+
+        The manifest (``manifest.json``) is that of ``cosim run`` plus the
+        loop's statistics; its ``status`` is ``completed`` or ``failed``
+        (with ``error``: the controller side's error, the plant side's, or
+        the watchdog's trip).
+        """
+        try:
+            self.open()
+            status, error, stats = self._run_loop()
+        finally:
+            self.close()
+        return self._finish(status, error, stats)
+
+    def _finish(self, status: str, error: str, stats: dict) -> dict:
+        cfg, spec, ctl, scn = self.config, self.config.spec, self.controller, self.config.scenario
+        out, period_ns = cfg.out, cfg.period_ns
+        node_stats = dict(self.node_stats)
+        plant_record = node_stats.pop("plant_record", None) or {}
+        if ctl.error is not None:
+            status, error = "failed", f"controller side at t={ctl.k * period_ns / 1e9:.6g} s: {ctl.error}"
+        elif plant_record.get("error"):
+            status, error = "failed", plant_record["error"]
+        elif stats.get("watchdog_tripped"):
+            why = "sensor frames stale" if stats.get("trip_reason") == "sensor" else "feedback lost"
+            status, error = "failed", f"watchdog tripped at t={stats.get('trip_time_s')} s ({why})"
+        info = self.master.info
+        info.status = status
+        info.reached_ns = ctl.k * period_ns
+        merged: list[str] = []
+        if plant_record and (out / "results.csv").exists():
+            merged = merge_node_record(out / "results.csv", plant_record, period_ns)
+        try:
+            data = read_csv(out / "results.csv")
+        except (OSError, ValueError, StopIteration):
+            data = None
+        metrics, verdicts = _judge_run(scn, data, info, cfg.variant)
+        node_info = dict(node_stats)
+        if plant_record:
+            node_info["plant_ticks"] = plant_record.get("ticks")
+            node_info["plant_base_tick_ns"] = plant_record.get("base_ns")
+        if stats:
+            stats["controller_ticks"] = ctl.k
+            stats["controller_catch_up_ticks"] = ctl.caught_up
+            stats["controller_init_s"] = self.init_s
+            stats["controller_first_ticks_s"] = ctl.first_ticks_s
+            if "offload" in stats:  # after the counters, as before
+                stats["offload"] = stats.pop("offload")
+        manifest = {
+            "scenario": scn.name, "file": cfg.scenario_path, "mode": "hil",
+            "bus": cfg.bus if not cfg.virtual else "virtual (hub + node on 127.0.0.1)",
+            "resolved": scn.raw, "status": status, "error": error or None, "stop_time_s": cfg.stop_ns / 1e9,
+            "reached_time_s": info.reached_ns / 1e9, "wall_time_s": _time.perf_counter() - self.wall0, "loop": stats,
+            "plant_side": list(cfg.side), "plant_clock": spec.plant_clock, "sensor_signals": list(self.sensor_names),
+            "sensor_frame_ids": list(self.codec.ids) if self.codec is not None else [], "node_recorded": merged,
+            "node": node_info, "metrics": metrics, "verdicts": [v.as_dict() for v in verdicts], "results": "results.csv",
+            "trace": "trace.asc", "fmu_checksums": self.checksums, "versions": package_versions(), "seed": scn.seed,
+        }
+        write_manifest(out / "manifest.json", manifest)
+        return manifest
+
+    # ----------------------------------------------------------------- close
+    def close(self) -> None:
+        """Stop and close every piece started (safe twice): bus, virtual node, controller side, trace, worker.
+
+        After a run the node's statistics (and its plant-side recording) are
+        collected into :attr:`node_stats` as it stops.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self.can_bus is not None:
+                self.can_bus.shutdown()
+            if self.node is not None:
+                proc, stop_event, _, stats_q = self.node
+                stop_event.set()
+                if self._collect_node_stats:
+                    try:
+                        self.node_stats = stats_q.get(timeout=30.0)
+                    except Exception:  # the node died: no statistics
+                        self.node_stats = {}
+                proc.join(timeout=5)
+            if self.master is not None:
+                self.master.terminate()
+            if self.trace is not None:
+                self.trace.close()
+        finally:
+            if self.worker is not None:
+                self.worker.close()
+
+
+def _slow_cycle_stats(result: Any, slow_cycles: list[int]) -> dict[str, Any]:
+    """Deadline misses and compute time of the cycles in which a slower component steps, and of the others."""
+    out: dict[str, Any] = {}
+    slow = np.zeros(result.n_cycles, dtype=bool)
+    idx = np.array(slow_cycles, dtype=int)
+    slow[idx[(idx >= 0) & (idx < result.n_cycles)]] = True
+    miss, comp = result.missed[: result.n_cycles], result.compute[: result.n_cycles]
+    out["slow_cycles"] = int(slow.sum())
+    out["slow_cycle_deadline_miss_pct"] = 100.0 * float(miss[slow].mean()) if slow.any() else 0.0
+    out["other_cycle_deadline_miss_pct"] = 100.0 * float(miss[~slow].mean()) if (~slow).any() else 0.0
+    for name, sel in (("slow_cycle", slow), ("other_cycle", ~slow)):
+        c = comp[sel]
+        c = c[np.isfinite(c)]
+        out[f"{name}_compute_median_us"] = float(np.median(c)) * 1e6 if c.size else float("nan")
+        out[f"{name}_compute_p99_us"] = float(np.percentile(c, 99)) * 1e6 if c.size else float("nan")
+    return out
