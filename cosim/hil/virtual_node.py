@@ -17,7 +17,7 @@ no protocol.
 
 The plant is pluggable: any object with ``step(tau, dt) -> (q, qd,
 tau_applied)`` over arrays of the node's joints (the scenario's plant side,
-:class:`cosim.hil.runner.ScenarioJointPlant`; a damped rigid joint,
+:class:`cosim.hil.split.ScenarioJointPlant`; a damped rigid joint,
 :class:`DampedJointPlant`, in the tests). Time is the wall clock: before
 each reply the plant is advanced to "now" in substeps of at most
 ``max_substep_s``. With ``hold_until_command`` the plant's time stands

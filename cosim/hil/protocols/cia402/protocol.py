@@ -64,8 +64,6 @@ from .codec import (
 
 __all__ = ["Cia402Protocol"]
 
-_CMD, _TPDO1, _TPDO2 = RPDO1, TPDO1, TPDO2
-
 
 class Cia402Protocol(ActuatorProtocol):
     """CiA 402 drives in cyclic synchronous torque mode (see the module docstring).
@@ -147,7 +145,7 @@ class Cia402Protocol(ActuatorProtocol):
         torque); position, velocity, kp and kd are ignored (CST).
         """
         cw = self.controlword
-        out = [(RPDO1_BASE + i, _CMD.pack(cw, self._torque_code(j, torque[j]))) for j, i in enumerate(self.node_ids)]
+        out = [(RPDO1_BASE + i, RPDO1.pack(cw, self._torque_code(j, torque[j]))) for j, i in enumerate(self.node_ids)]
         out.append((SYNC_ID, b""))
         return out
 
@@ -162,7 +160,7 @@ class Cia402Protocol(ActuatorProtocol):
 
     def exit_frames(self) -> list[tuple[int, bytes]]:
         """Quick stop with zero torque to every drive (the emergency stop)."""
-        return [(RPDO1_BASE + i, _CMD.pack(CW_QUICK_STOP, 0)) for i in self.node_ids]
+        return [(RPDO1_BASE + i, RPDO1.pack(CW_QUICK_STOP, 0)) for i in self.node_ids]
 
     def parse_reply(self, arbitration_id: int, data: bytes):
         """``(joint, position, velocity, torque, error)`` at a TPDO2, ``()`` at a TPDO1, ``None`` for other frames.
@@ -176,14 +174,14 @@ class Cia402Protocol(ActuatorProtocol):
         if j is not None:
             if len(data) != 8:
                 raise Cia402FrameError(f"CiA 402 TPDO2 {arbitration_id:#x}: {len(data)} bytes, expected 8")
-            pos, vel = _TPDO2.unpack(data)
+            pos, vel = TPDO2.unpack(data)
             err = int(self._status[j]) if self._status[j] & 0x08 else 0
             return j, pos / self.increments_per_rad, vel / self.increments_per_rad, float(self._torque[j]), err
         j = self._tpdo1.get(arbitration_id)
         if j is not None:
             if len(data) != 4:
                 raise Cia402FrameError(f"CiA 402 TPDO1 {arbitration_id:#x}: {len(data)} bytes, expected 4")
-            status, torque_pm = _TPDO1.unpack(data)
+            status, torque_pm = TPDO1.unpack(data)
             self._status[j] = status
             self._torque[j] = torque_pm * 1e-3 * self.rated_torque[j]
             return ()
