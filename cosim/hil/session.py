@@ -36,7 +36,7 @@ from ..scenario.config import Scenario, load_scenario
 from ..scenario.recorder import package_versions, read_csv, write_manifest
 from ..scenario.runner import _judge_run, build_system
 from ..timebase import hz_to_period_ns
-from .protocols import protocol_entry
+from .protocols import ProtocolError, protocol_entry
 from .split import DeferredCSVSink, FeedbackSource, HILSpec, merge_node_record, plant_factory, split_connections
 
 __all__ = ["HILConfig", "HILSession"]
@@ -220,7 +220,10 @@ class HILSession:
          self.sensors) = split_connections(self.system, spec, scn.label)
         options = self.config.protocol_options
         if self.config.virtual:
-            entry.load_node()  # a protocol without a virtual node is refused here
+            try:
+                entry.load_node()
+            except ProtocolError as exc:
+                raise HILError(f"scenario {scn.label}: hil.protocol = {spec.protocol!r}: {exc}") from exc
         try:
             self.protocol = entry.create(**options)
         except TypeError as exc:

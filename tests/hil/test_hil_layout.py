@@ -130,3 +130,15 @@ def test_a_protocol_without_a_virtual_node_is_named():
     register_protocol("test-no-node", MitProtocol)
     with pytest.raises(ProtocolError, match=r"actuator protocol 'test-no-node' has no virtual node .*protocols with one: cia402, mit, sca"):
         protocol_entry("test-no-node").load_node()
+
+
+def test_session_refuses_a_protocol_without_a_virtual_node_before_starting_anything(tmp_path):
+    from cosim.hil.protocols import register_protocol
+    from cosim.hil.protocols.mit import MitProtocol
+    from cosim.hil.session import HILSession
+
+    register_protocol("test-no-node", MitProtocol)
+    scn = Path(cosim.__file__).resolve().parents[1] / "scenarios" / "hil-llrr2-pd.toml"
+    with pytest.raises(HILError, match=r"scenario .*: hil.protocol = 'test-no-node': actuator protocol 'test-no-node' has no virtual node"):
+        HILSession(scn, tmp_path / "o", overrides={"hil.protocol": "test-no-node"})
+    assert not (tmp_path / "o" / "results.csv").exists()
