@@ -5,7 +5,7 @@
 1. **construction** validates the scenario's ``[hil]`` table and the
    protocol (looked up by name in :mod:`cosim.hil.protocols`), splits the
    scenario at the bus and holds the result in a frozen :class:`HILConfig`;
-   nothing is started and nothing is written;
+   nothing is started (only the results folder is made);
 2. :meth:`HILSession.open` starts the pieces, each closed by
    :meth:`HILSession.close` whatever happens next: the offload worker, the
    controller side (its master initialised; ``results.csv`` is open from
