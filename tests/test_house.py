@@ -25,14 +25,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 FIRST_PARTY = ("cosim", "controllers", "human_models", "fmus")
 
-# Cycles inside cosim.hil that are being removed on another branch: each entry is the
-# set of modules of one strongly connected component. Empty this list when that work
-# is merged; no cycle outside cosim.hil may ever be listed here.
-KNOWN_HIL_CYCLES: list[frozenset[str]] = [
-    frozenset({"cosim.hil.cia402", "cosim.hil.node", "cosim.hil.sca"}),
-]
-
-
 # ----------------------------------------------------------------------------- the graph
 def _module_name(path: Path, root: Path) -> str:
     parts = list(path.relative_to(root).with_suffix("").parts)
@@ -192,20 +184,8 @@ def test_framework_names_no_product_module():
 
 def test_first_party_import_graph_has_no_cycle():
     graph = import_graph(ROOT, FIRST_PARTY)
-    found = cycles(graph)
-    known = set(KNOWN_HIL_CYCLES)
-    assert all(all(m.startswith("cosim.hil.") or m == "cosim.hil" for m in c) for c in known), (
-        "KNOWN_HIL_CYCLES may list cycles inside cosim.hil only"
-    )
-    new = [_describe(c, graph) for c in found if c not in known]
+    new = [_describe(c, graph) for c in cycles(graph)]
     assert new == [], "import cycles:\n" + "\n".join(new)
-
-
-def test_known_hil_cycles_still_exist():
-    """An entry of KNOWN_HIL_CYCLES that no longer occurs must be removed (the list only shrinks)."""
-    found = set(cycles(import_graph(ROOT, FIRST_PARTY)))
-    gone = [sorted(c) for c in KNOWN_HIL_CYCLES if c not in found]
-    assert gone == []
 
 
 # ----------------------------------------------------------------------------- the checker itself
