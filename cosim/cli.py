@@ -113,6 +113,20 @@ def _print_ports(comp) -> None:
     print(f"period: {comp.period_ns} ns ({1e9 / comp.period_ns:g} Hz)")
 
 
+def _print_resolved(scn, width: int = 100) -> None:
+    """Every resolved value of a scenario with the file, variant or override that set it."""
+    from .scenario.compose import format_value, resolved_items
+
+    if len(scn.files) > 1:
+        print(f"extends: {' <- '.join(scn.files)}")
+    items = resolved_items(scn.raw, scn.provenance)
+    col = min(max((len(k) for k, _, _ in items), default=0), 48)
+    print("\nresolved values (key = value    set by):")
+    for key, value, source in items:
+        text = f"{key:{col}s} = {format_value(value, max(width - col - 3, 20))}"
+        print(f"  {text:{col + 3 + max(width - col - 3, 20)}s}  {source}")
+
+
 def cmd_info(args) -> int:
     from .fmi.importer import FMUComponent
     from .registry import is_fmu_spec, known_components, resolve_class
@@ -133,10 +147,11 @@ def cmd_info(args) -> int:
         from .scenario.config import load_scenario
         from .scenario.runner import build_system
 
-        scn = load_scenario(target)
+        scn = load_scenario(target, _parse_set(args.set), args.variant)
         system, _ = build_system(scn)
         order = system.validate(scn.stop_ns)
         print(f"scenario {target}: {scn.name}, stop {scn.stop_ns / 1e9:g} s, {scn.method}, order {' -> '.join(order)}")
+        _print_resolved(scn)
         for name, comp in system.components.items():
             print(f"\n== {name} ({type(comp).__name__})")
             _print_ports(comp)
@@ -174,8 +189,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
-    i = sub.add_parser("info", help="list the ports of a component, FMU or scenario (no argument: built-ins)")
+    i = sub.add_parser("info", help="list the ports of a component, FMU or scenario (a scenario: also every resolved value and its source)")
     i.add_argument("target", nargs="?")
+    i.add_argument("--variant", help="for a scenario: show this [variants.NAME] applied")
+    i.add_argument("--set", action="append", metavar="KEY=VALUE", help="for a scenario: show this override applied")
     i.set_defaults(func=cmd_info)
 
     e = sub.add_parser("export", help="export components as FMI 2.0 co-simulation FMUs")

@@ -778,7 +778,7 @@ def _run_hil(
             stats["offload"] = {s.name: s.stats() for s in stand_ins}
     manifest = {
         "scenario": scn.name, "file": scenario, "mode": "hil", "bus": bus if bus != "virtual" else "virtual (hub + node on 127.0.0.1)",
-        "resolved": scn.raw, "status": status, "error": error or None, "stop_time_s": stop_ns / 1e9,
+        "resolved": scn.raw, "extends": list(scn.files[:-1]), "provenance": scn.provenance, "status": status, "error": error or None, "stop_time_s": stop_ns / 1e9,
         "reached_time_s": info.reached_ns / 1e9, "wall_time_s": _time.perf_counter() - wall0, "loop": stats,
         "plant_side": list(side), "plant_clock": spec.plant_clock, "sensor_signals": list(sensor_names),
         "sensor_frame_ids": list(codec.ids) if codec is not None else [], "node_recorded": merged, "node": node_info,

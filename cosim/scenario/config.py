@@ -36,6 +36,12 @@ first ``[table]`` header: a TOML rule)::
     signals = ["plant.x", "pd.F"]   # default: every output
     interval = 0.00125              # [s]; default: the shortest period
 
+A file may start from a base (``extends = "base/family.toml"``; tables merge key by
+key, values and arrays replace, ``[append]`` adds to arrays, ``variant = "NAME"``
+makes the file one run of a variant): :mod:`cosim.scenario.compose` resolves that
+first and records which file, variant or override set each value
+(``Scenario.provenance``).
+
 ``[[criteria]]``, ``[variants.NAME]`` and ``[sweep]`` tables are read by the
 validation and sweep layers. Every other key is rejected with a message
 naming the file and the key. Dotted overrides (``components.pd.parameters.kp
@@ -45,15 +51,15 @@ naming the file and the key. Dotted overrides (``components.pd.parameters.kp
 
 from __future__ import annotations
 
-import copy
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
 from ..timebase import hz_to_period_ns, seconds_to_ns
+from .compose import apply_overrides, compose, key_path, read_toml, track_overrides
+from .compose import flatten as _flatten
 
 __all__ = ["Scenario", "ComponentSpec", "RecordSpec", "load_scenario", "parse_scenario", "apply_overrides", "EDGE_UNITS"]
 
@@ -102,7 +108,11 @@ class RecordSpec:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario; ``raw`` keeps the resolved tables for the manifest."""
+    """A validated scenario; ``raw`` keeps the resolved tables for the manifest.
+
+    ``provenance`` maps each resolved value's dotted key to the file, variant or
+    override that set it; ``files`` is the ``extends`` chain, first base first.
+    """
 
     path: Path | None
     name: str
@@ -123,6 +133,8 @@ class Scenario:
     sweep: dict
     raw: dict = field(repr=False)
     variant: str | None = None
+    provenance: dict[str, str] = field(default_factory=dict, repr=False)
+    files: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -133,13 +145,16 @@ def _where(src: str, key: str) -> str:
     return f"scenario {src}: {key}" if key else f"scenario {src}"
 
 
-def _check_keys(table: Any, allowed: set[str], src: str, key: str) -> dict:
+def _check_keys(table: Any, allowed: set[str], src: str, key: str, prov: dict[str, str] | None = None) -> dict:
     if not isinstance(table, dict):
         raise ScenarioError(f"{_where(src, key)}: expected a table, got {type(table).__name__} {table!r}")
     unknown = sorted(set(table) - allowed)
     if unknown:
+        bad = key_path(key, unknown[0])
+        origin = next((s for k, s in (prov or {}).items() if k == bad or k.startswith((bad + ".", bad + "["))), src)
+        where = f" (set in {origin})" if origin != src else ""
         raise ScenarioError(
-            f"{_where(src, key)}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}"
+            f"{_where(src, key)}: unknown key {unknown[0]!r}{where}; allowed: {', '.join(sorted(allowed))}"
         )
     return table
 
@@ -152,38 +167,30 @@ def _number(value: Any, src: str, key: str, positive: bool = False) -> float:
     return value
 
 
-def apply_overrides(raw: dict, overrides: dict[str, Any], src: str = "") -> dict:
-    """A deep copy of ``raw`` with dotted keys set (``components.pd.parameters.kp``)."""
-    out = copy.deepcopy(raw)
-    for dotted, value in overrides.items():
-        parts = dotted.split(".")
-        node = out
-        for part in parts[:-1]:
-            nxt = node.setdefault(part, {})
-            if not isinstance(nxt, dict):
-                raise ScenarioError(f"{_where(src, dotted)}: cannot set inside {part!r}, which is not a table")
-            node = nxt
-        node[parts[-1]] = value
-    return out
-
-
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None, variant: str | None = None) -> Scenario:
-    """Read, override and validate a scenario file."""
+    """Read, resolve (``extends``, ``[append]``, ``variant``), override and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file.
+    overrides : dict, optional
+        Dotted keys -> values, applied last (``--set``).
+    variant : str, optional
+        A ``[variants.NAME]`` of the resolved file, applied before ``overrides``.
+    """
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"scenario {path}: file not found")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario {path}: not valid TOML: {exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"scenario {path}: not a text file: {exc}") from exc
-    return parse_scenario(raw, path=path, overrides=overrides, variant=variant)
+    return parse_scenario(read_toml(path), path=path, overrides=overrides, variant=variant)
 
 
 def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any] | None = None, variant: str | None = None) -> Scenario:
+    """Resolve and validate a scenario's tables (``raw`` as read from ``path``); see :func:`load_scenario`."""
     src = str(path) if path else "<memory>"
-    _check_keys(raw, TOP_KEYS, src, "")
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"scenario {src}: expected a table, got {type(raw).__name__}")
+    composed = compose(raw, path)
+    raw, prov = composed.tables, composed.provenance
+    _check_keys(raw, TOP_KEYS, src, "", prov)
     variants = raw.get("variants", {})
     _check_keys(variants, set(variants) if isinstance(variants, dict) else set(), src, "variants")
     if variant is not None:
@@ -193,10 +200,11 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         var = variants[variant]
         if not isinstance(var, dict):
             raise ScenarioError(f"{_where(src, f'variants.{variant}')}: expected a table of dotted overrides")
-        raw = apply_overrides(raw, _flatten(var), src)
+        origin = prov.get(key_path(key_path("variants", variant), next(iter(var))), src) if var else src
+        raw = track_overrides(raw, prov, _flatten(var), f"variant {variant} ({origin})", src)
     if overrides:
-        raw = apply_overrides(raw, overrides, src)
-    sc = _check_keys(raw.get("scenario", {}), SCENARIO_KEYS, src, "scenario")
+        raw = track_overrides(raw, prov, overrides, "override", src)
+    sc = _check_keys(raw.get("scenario", {}), SCENARIO_KEYS, src, "scenario", prov)
     if "stop_time" not in sc:
         raise ScenarioError(f"{_where(src, 'scenario.stop_time')}: missing (the run's length in s)")
     stop_time = _number(sc["stop_time"], src, "scenario.stop_time")
@@ -221,7 +229,7 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         key = f"components.{cname}"
         if not cname.isidentifier():
             raise ScenarioError(f"{_where(src, key)}: component name {cname!r} is not an identifier")
-        _check_keys(ctab, COMPONENT_KEYS, src, key)
+        _check_keys(ctab, COMPONENT_KEYS, src, key, prov)
         ctype = ctab.get("type")
         if not isinstance(ctype, str) or not ctype:
             raise ScenarioError(f"{_where(src, key + '.type')}: missing (built-in name, .fmu path or module:Class)")
@@ -291,7 +299,7 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
             raise ScenarioError(f"{_where(src, f'stimuli[{i}]')}: needs target = \"component.input\" and kind")
         stimuli.append((s["target"], dict(s)))
 
-    rtab = _check_keys(raw.get("record", {}), RECORD_KEYS, src, "record")
+    rtab = _check_keys(raw.get("record", {}), RECORD_KEYS, src, "record", prov)
     signals = rtab.get("signals")
     if signals is not None and (not isinstance(signals, list) or not all(isinstance(x, str) for x in signals)):
         raise ScenarioError(f"{_where(src, 'record.signals')}: expected a list of \"component.port\" strings")
@@ -340,16 +348,6 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         sweep=sweep,
         raw=raw,
         variant=variant,
+        provenance=prov,
+        files=tuple(composed.files),
     )
-
-
-def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
-    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (quoted dotted keys stay as they are)."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        key = f"{prefix}.{k}" if prefix else k
-        if isinstance(v, dict) and not ({"value", "unit"} >= set(v) and "value" in v):
-            out.update(_flatten(v, key))
-        else:
-            out[key] = v
-    return out

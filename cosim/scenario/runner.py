@@ -203,6 +203,8 @@ def run_scenario(
         "file": str(scn.path) if scn.path else None,
         "description": scn.description,
         "resolved": scn.raw,
+        "extends": list(scn.files[:-1]),
+        "provenance": scn.provenance,
         "fmu_mode": fmu,
         "seed": scn.seed,
         "method": scn.method,

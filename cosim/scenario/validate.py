@@ -55,6 +55,11 @@ class ScenarioOutcome:
 
 
 def collect_scenarios(paths: list[str | Path]) -> list[Path]:
+    """The scenario files named, and the ``*.toml`` files of each folder named.
+
+    Only a folder's own files are taken, not its subfolders': bases that scenarios
+    extend live in a subfolder (``scenarios/base/``) and are never run as scenarios.
+    """
     out: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
