@@ -53,6 +53,30 @@ def test_every_scenario_and_variant_resolves_as_before():
             assert snap.digest(form) == entry["sha256"], (name, variant)
 
 
+def test_yang_scenarios_extend_one_base():
+    obstacle = load_scenario(SCENARIOS / "yang2024-obstacle.toml")
+    step = load_scenario(SCENARIOS / "yang2024-step-length.toml")
+    base = str(SCENARIOS / "base" / "yang2024.toml")
+    assert obstacle.files == (base, str(SCENARIOS / "yang2024-obstacle.toml"))
+    assert step.files == (base, str(SCENARIOS / "yang2024-step-length.toml"))
+    # the system comes from the base: every gain of the interaction layer, the hybrid, the gate
+    for scn in (obstacle, step):
+        srcs = {k: s for k, s in scn.provenance.items() if k.startswith(("components.assist.", "components.interaction.", "components.gate.", "variants.", "connections"))}
+        assert srcs and set(srcs.values()) == {base}, scn.name
+    # the calibration's reasoning lives in one document the files point to
+    for f in ("base/yang2024.toml", "yang2024-obstacle.toml", "yang2024-step-length.toml"):
+        assert "docs/yang2024-calibration.md" in (SCENARIOS / f).read_text(), f
+    assert (ROOT / "docs" / "yang2024-calibration.md").is_file()
+
+
+def test_validate_does_not_collect_bases():
+    files = collect_scenarios([SCENARIOS])
+    assert SCENARIOS / "yang2024-obstacle.toml" in files
+    assert not [f for f in files if "base" in f.relative_to(SCENARIOS).parts[:-1]]
+    with pytest.raises(ScenarioError, match=r"base/yang2024\.toml: scenario\.stop_time: missing"):
+        load_scenario(SCENARIOS / "base" / "yang2024.toml")
+
+
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.name)
 def test_every_resolved_value_has_a_source(path):
     scn = load_scenario(path)

@@ -1,7 +1,7 @@
 """Issue 7 must-show: the HTDA obstacle scenario as HIL matches its co-simulation.
 
-scenarios/hil-yang2024-obstacle.toml is yang2024-obstacle.toml's htda variant with a
-[hil] table: the robot and the simulated person run in the virtual node's process
+scenarios/hil-yang2024-obstacle.toml extends yang2024-obstacle.toml, chooses its htda
+variant and adds a [hil] table: the robot and the simulated person run in the virtual node's process
 (one sub-system under the Master), the controller side (reference, sensing, HTDA,
 hybrid, supervisor, cfp) in the 800 Hz real-time loop; joints over MIT frames, the
 cuff forces in sensor frames (cosim.hil.sensors).
@@ -20,6 +20,7 @@ quantisation (16-bit position, 12-bit velocity) and float32 cuff forces.
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -148,13 +149,23 @@ def test_hil_obstacle_manifest_sensor_frames_and_bus_load(runs):
     assert_allclose(loop["bus_load"], want)
 
 
-def test_hil_copy_is_the_htda_variant():
-    """The HIL scenario's co-simulation is the original's htda variant (same resolved components)."""
+def test_hil_file_is_the_obstacle_scenarios_htda_variant_with_a_hil_table():
+    """The HIL scenario extends the original, chooses its htda variant and adds [hil]; nothing else."""
+    own = tomllib.loads(SCN.read_text())
+    assert set(own) == {"extends", "variant", "scenario", "hil"}
+    assert (SCN.parent / own["extends"]).resolve() == ORIGINAL.resolve() and own["variant"] == "htda"
+    assert set(own["scenario"]) == {"name", "description"}
     a, b = load_scenario(SCN), load_scenario(ORIGINAL, variant="htda")
+    assert a.files[:-1] == b.files and a.variants == {}
     assert [c.name for c in a.components] == [c.name for c in b.components]
     for ca, cb in zip(a.components, b.components):
         assert (ca.type, ca.period_ns, ca.parameters) == (cb.type, cb.period_ns, cb.parameters), ca.name
     assert a.connections == b.connections and a.inputs == b.inputs and a.stop_ns == b.stop_ns
+    assert a.record == b.record and a.metrics.keys() == b.metrics.keys()
+    # one run: the htda variant's per-run criteria, without the variant filter
+    per_run = [c.name for c in b.criteria if not c.across and (c.variants is None or "htda" in c.variants)]
+    assert [c.name for c in a.criteria] == per_run and all(c.variants is None for c in a.criteria)
+    assert a.raw["hil"] == own["hil"]
     spec = HILSpec.from_scenario(a)
     assert spec.plant == "plant" and spec.plant_side == ("plant", "person") and spec.sensor_frames
 

@@ -7,7 +7,6 @@ runs 4.0 s (the first box).
 """
 
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +40,7 @@ def runs():
 
 
 def test_scen_htda_variants_swap_the_interaction_type():
-    raw = tomllib.loads(OBSTACLE.read_text())
+    raw = load_scenario(OBSTACLE).raw  # resolved: the variants and gains are in the base
     assert set(raw["variants"]) == {"am", "tda", "htda"}
     for name, var in raw["variants"].items():
         assert var["components.interaction.type"] == name

@@ -4,7 +4,6 @@ The full 7.6 s are needed (the change is fully in over stride 3, 5.655-7.540 s),
 the +0.10 m repetition is run here (about 2.5 s per variant).
 """
 
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +29,8 @@ def runs():
 
 
 def test_scen_htda_step_variants_match_the_obstacle_scenario():
-    step = tomllib.loads(STEP.read_text())
-    obstacle = tomllib.loads((STEP.parent / "yang2024-obstacle.toml").read_text())
+    step = load_scenario(STEP).raw
+    obstacle = load_scenario(STEP.parent / "yang2024-obstacle.toml").raw
     assert step["variants"] == obstacle["variants"]  # same layers, same calibration
     assert step["components"]["assist"] == obstacle["components"]["assist"]
     assert step["repeat"] == {"components.person.parameters.step_length_change": [0.10, -0.10]}
