@@ -44,9 +44,8 @@ from typing import Any
 from ..errors import ScenarioError
 from .criteria import compile_expr
 
-__all__ = ["Composed", "compose", "read_toml", "apply_overrides", "flatten", "track_overrides", "leaf_sources", "key_path", "resolved_items", "format_value", "COMPOSE_KEYS"]
+__all__ = ["Composed", "compose", "read_toml", "apply_overrides", "flatten", "track_overrides", "leaf_sources", "key_path", "resolved_items", "format_value"]
 
-COMPOSE_KEYS = {"extends", "append", "variant"}
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
 

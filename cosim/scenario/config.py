@@ -145,6 +145,11 @@ def _where(src: str, key: str) -> str:
     return f"scenario {src}: {key}" if key else f"scenario {src}"
 
 
+def _rank(source: str) -> int:
+    """Which comes later: a file (0), a variant (1), an override (2)."""
+    return 2 if source == "override" else 1 if source.startswith("variant ") else 0
+
+
 def _check_keys(table: Any, allowed: set[str], src: str, key: str, prov: dict[str, str] | None = None) -> dict:
     if not isinstance(table, dict):
         raise ScenarioError(f"{_where(src, key)}: expected a table, got {type(table).__name__} {table!r}")
@@ -255,8 +260,15 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         if not isinstance(by_type, dict) or not all(isinstance(v, dict) for v in by_type.values()):
             raise ScenarioError(f"{_where(src, key + '.parameters_by_type')}: expected tables of parameters per component type")
         # the parameters of the type in use join (and override) the common ones: swapping
-        # the type is then one line, each type keeping its own gains in the file
-        ptab = {**ptab, **by_type.get(ctab.get("type"), {})}
+        # the type is then one line, each type keeping its own gains in the file. A common
+        # one set later (a variant over a file, --set over both) still wins: what the user
+        # set last is what runs.
+        typed = by_type.get(ctab.get("type"), {})
+        common, ptab = ptab, {**ptab, **typed}
+        for pname in common.keys() & typed.keys():
+            typed_key = key_path(key_path(key_path(key, "parameters_by_type"), ctab["type"]), pname)
+            if _rank(prov.get(key_path(key + ".parameters", pname), "")) > _rank(prov.get(typed_key, "")):
+                ptab[pname] = common[pname]
         for pname, pval in ptab.items():
             pkey = f"{key}.parameters.{pname}"
             if isinstance(pval, dict):

@@ -378,3 +378,20 @@ def test_cosim_info_prints_each_resolved_value_with_its_source(tmp_path, base, c
     assert 'inputs."pd.x_ref"' in lines
     assert lines["connections[2]"].rstrip().endswith(f"{child} [append]")
     assert "== plant (" in out  # the ports as before
+
+
+def test_a_common_parameter_set_later_wins_over_the_types_own(tmp_path, base):
+    """parameters_by_type wins within the files; a variant or --set of parameters.X wins over the files."""
+    text = BASE.replace('[components.pd.parameters]\nkp = 400.0', '[components.pd.parameters]\nkp = 400.0\n'
+                        '[components.pd.parameters_by_type.pd_position]\nkp = 500.0')
+    text = text.replace('"components.pd.parameters.kp" = 100.0', '"components.pd.parameters_by_type.pd_position.kp" = 100.0')
+    _write(tmp_path, "base/typed.toml", text)
+    child = _write(tmp_path, "child.toml", 'extends = "base/typed.toml"\n[components.pd.parameters]\nkp = 450.0\n')
+
+    def kp(**kw):
+        return {c.name: c for c in load_scenario(child, **kw).components}["pd"].parameters["kp"].value
+
+    assert kp() == 500.0  # both from files: the type's own
+    assert kp(variant="stiff") == 800.0  # the variant's common kp over the files' typed one
+    assert kp(variant="soft") == 100.0  # the variant's typed kp
+    assert kp(variant="soft", overrides={"components.pd.parameters.kp": 42.0}) == 42.0  # --set last
