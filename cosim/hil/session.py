@@ -517,7 +517,8 @@ class HILSession:
         manifest = {
             "scenario": scn.name, "file": cfg.scenario_path, "mode": "hil",
             "bus": cfg.bus if not cfg.virtual else "virtual (hub + node on 127.0.0.1)",
-            "resolved": scn.raw, "status": status, "error": error or None, "stop_time_s": cfg.stop_ns / 1e9,
+            "resolved": scn.raw, "extends": list(scn.files[:-1]), "provenance": scn.provenance,
+            "status": status, "error": error or None, "stop_time_s": cfg.stop_ns / 1e9,
             "reached_time_s": info.reached_ns / 1e9, "wall_time_s": _time.perf_counter() - self.wall0, "loop": stats,
             "plant_side": list(cfg.side), "plant_clock": spec.plant_clock, "sensor_signals": list(self.sensor_names),
             "sensor_frame_ids": list(self.codec.ids) if self.codec is not None else [], "node_recorded": merged,
