@@ -19,10 +19,10 @@ ASSISTANCE_PERIOD_NS = 1_250_000  # 800 Hz
 _DEG = math.pi / 180.0
 
 _JOINT_STATE = (
-    inp("q_hip", "rad", 0.0, "measured hip angle"),
-    inp("q_knee", "rad", 0.0, "measured knee angle"),
-    inp("qd_hip", "rad/s", 0.0, "measured hip velocity"),
-    inp("qd_knee", "rad/s", 0.0, "measured knee velocity"),
+    inp("q_hip", "rad", 0.0, "measured hip angle", group="q"),
+    inp("q_knee", "rad", 0.0, "measured knee angle", group="q"),
+    inp("qd_hip", "rad/s", 0.0, "measured hip velocity", group="qd"),
+    inp("qd_knee", "rad/s", 0.0, "measured knee velocity", group="qd"),
 )
 
 # Zhou 2021, Table I; inertias about the proximal joints as in the llrr2 URDF

@@ -44,15 +44,15 @@ class PDJointController(Component):
     """
 
     PORTS = (
-        inp("q_d_hip", "rad", 0.0, "desired hip angle"),
-        inp("q_d_knee", "rad", 0.0, "desired knee angle"),
-        inp("qd_d_hip", "rad/s", 0.0, "desired hip velocity"),
-        inp("qd_d_knee", "rad/s", 0.0, "desired knee velocity"),
+        inp("q_d_hip", "rad", 0.0, "desired hip angle", group="q_d"),
+        inp("q_d_knee", "rad", 0.0, "desired knee angle", group="q_d"),
+        inp("qd_d_hip", "rad/s", 0.0, "desired hip velocity", group="qd_d"),
+        inp("qd_d_knee", "rad/s", 0.0, "desired knee velocity", group="qd_d"),
     ) + _JOINT_STATE + (
-        inp("tau_ff_hip", "N.m", 0.0, "feed-forward hip torque"),
-        inp("tau_ff_knee", "N.m", 0.0, "feed-forward knee torque"),
-        out("tau_hip", "N.m", 0.0, "hip torque command"),
-        out("tau_knee", "N.m", 0.0, "knee torque command"),
+        inp("tau_ff_hip", "N.m", 0.0, "feed-forward hip torque", group="tau_ff"),
+        inp("tau_ff_knee", "N.m", 0.0, "feed-forward knee torque", group="tau_ff"),
+        out("tau_hip", "N.m", 0.0, "hip torque command", group="tau"),
+        out("tau_knee", "N.m", 0.0, "knee torque command", group="tau"),
         par("kp_hip", "N.m/rad", 4000.0, "proportional gain, hip", min=0.0),
         par("kp_knee", "N.m/rad", 4000.0, "proportional gain, knee", min=0.0),
         par("kd_hip", "N.m.s/rad", 90.0, "derivative gain, hip", min=0.0),
@@ -60,7 +60,7 @@ class PDJointController(Component):
         par("tau_max", "N.m", 1e6, "symmetric output clamp", min=1e-9),
     )
     PERIOD_NS = ASSISTANCE_PERIOD_NS
-    FEEDTHROUGH = dict.fromkeys(("tau_hip", "tau_knee"), tuple(p.name for p in PORTS[:10]))
+    FEEDTHROUGH = {"tau": ("q_d", "qd_d", "q", "qd", "tau_ff")}
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
@@ -75,12 +75,13 @@ class PDJointController(Component):
         self._compute()
 
     def _compute(self) -> None:
-        u, y = self.u, self.y
+        u, y, U, Y = self.u, self.y, self.U, self.Y
         kp0, kp1, kd0, kd1, tmax = self._g
-        t0 = kp0 * (u[0] - u[4]) + kd0 * (u[2] - u[6]) + u[8]  # Zhou 2021, Fig. 4
-        t1 = kp1 * (u[1] - u[5]) + kd1 * (u[3] - u[7]) + u[9]
-        y[0] = -tmax if t0 < -tmax else (tmax if t0 > tmax else t0)
-        y[1] = -tmax if t1 < -tmax else (tmax if t1 > tmax else t1)
+        # Zhou 2021, Fig. 4
+        t0 = kp0 * (u[U.q_d_hip] - u[U.q_hip]) + kd0 * (u[U.qd_d_hip] - u[U.qd_hip]) + u[U.tau_ff_hip]
+        t1 = kp1 * (u[U.q_d_knee] - u[U.q_knee]) + kd1 * (u[U.qd_d_knee] - u[U.qd_knee]) + u[U.tau_ff_knee]
+        y[Y.tau_hip] = -tmax if t0 < -tmax else (tmax if t0 > tmax else t0)
+        y[Y.tau_knee] = -tmax if t1 < -tmax else (tmax if t1 > tmax else t1)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()
@@ -114,14 +115,14 @@ class LADRCController(Component):
     """
 
     PORTS = (
-        inp("q_d_hip", "rad", 0.0, "desired hip angle"),
-        inp("q_d_knee", "rad", 0.0, "desired knee angle"),
-        inp("q_hip", "rad", 0.0, "measured hip angle"),
-        inp("q_knee", "rad", 0.0, "measured knee angle"),
-        out("tau_hip", "N.m", 0.0, "hip torque command"),
-        out("tau_knee", "N.m", 0.0, "knee torque command"),
-        out("f_hat_hip", "rad/s2", 0.0, "estimated total disturbance, hip"),
-        out("f_hat_knee", "rad/s2", 0.0, "estimated total disturbance, knee"),
+        inp("q_d_hip", "rad", 0.0, "desired hip angle", group="q_d"),
+        inp("q_d_knee", "rad", 0.0, "desired knee angle", group="q_d"),
+        inp("q_hip", "rad", 0.0, "measured hip angle", group="q"),
+        inp("q_knee", "rad", 0.0, "measured knee angle", group="q"),
+        out("tau_hip", "N.m", 0.0, "hip torque command", group="tau"),
+        out("tau_knee", "N.m", 0.0, "knee torque command", group="tau"),
+        out("f_hat_hip", "rad/s2", 0.0, "estimated total disturbance, hip", group="f_hat"),
+        out("f_hat_knee", "rad/s2", 0.0, "estimated total disturbance, knee", group="f_hat"),
         par("b_hip", "rad/(N.m.s2)", 1.5, "compensation factor b, hip (about (M^-1)_11)", min=1e-9),
         par("b_knee", "rad/(N.m.s2)", 6.0, "compensation factor b, knee (about (M^-1)_22)", min=1e-9),
         par("observer_bandwidth_hip", "rad/s", 150.0, "observer bandwidth, hip", min=1e-9),
@@ -133,8 +134,7 @@ class LADRCController(Component):
         par("tau_max", "N.m", 1e6, "symmetric output clamp", min=1e-9),
     )
     PERIOD_NS = ASSISTANCE_PERIOD_NS
-    FEEDTHROUGH = {n: ("q_d_hip", "q_d_knee", "q_hip", "q_knee") for n in ("tau_hip", "tau_knee", "f_hat_hip",
-                                                                           "f_hat_knee")}
+    FEEDTHROUGH = {"tau": ("q_d", "q"), "f_hat": ("q_d", "q")}
     CAN_SAVE_STATE = True
     FIXED_STEP = True  # a discrete controller runs at its own rate
 
@@ -149,20 +149,22 @@ class LADRCController(Component):
             ))
         except ControllerParameterError as exc:
             raise _core_error(self, exc) from exc
-        self._qd = np.zeros(2)
+        self._q_d = np.zeros(2)
         self._q = np.zeros(2)
-        u = self.u
-        self._state = self._core.initial_state(np.array([u[2] - u[0], u[3] - u[1]]))
+        u, U = self.u, self.U
+        self._state = self._core.initial_state(np.array([u[U.q_hip] - u[U.q_d_hip], u[U.q_knee] - u[U.q_d_knee]]))
         saved = self._state.copy()
         self._compute()
         self._state = saved
 
     def _compute(self) -> None:
-        u, y = self.u, self.y
-        self._qd[0], self._qd[1], self._q[0], self._q[1] = u[0], u[1], u[2], u[3]
-        tau = self._core.update(self._state, self._qd, self._q)
-        y[0], y[1] = float(tau[0]), float(tau[1])
-        y[2], y[3] = float(self._state.z[0, 2]), float(self._state.z[1, 2])
+        u, y, U, Y = self.u, self.y, self.U, self.Y
+        q_d, q = self._q_d, self._q
+        q_d[0], q_d[1], q[0], q[1] = u[U.q_d_hip], u[U.q_d_knee], u[U.q_hip], u[U.q_knee]
+        tau = self._core.update(self._state, q_d, q)
+        y[Y.tau_hip], y[Y.tau_knee] = float(tau[0]), float(tau[1])
+        z = self._state.z
+        y[Y.f_hat_hip], y[Y.f_hat_knee] = float(z[0, 2]), float(z[1, 2])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()
