@@ -63,15 +63,15 @@ class SafetySupervisor(Component):
     """
 
     PORTS = (
-        inp("tau_cmd_hip", "N.m", 0.0, "hip torque command"),
-        inp("tau_cmd_knee", "N.m", 0.0, "knee torque command"),
+        inp("tau_cmd_hip", "N.m", 0.0, "hip torque command", group="tau_cmd"),
+        inp("tau_cmd_knee", "N.m", 0.0, "knee torque command", group="tau_cmd"),
     ) + _JOINT_STATE + (
         inp("F_int", "N", 0.0, "interaction-force magnitude"),
         inp("estop", "1", False, "emergency stop", type=PortType.BOOLEAN),
         inp("heartbeat", "1", 0.0, "heartbeat counter of the command source"),
         inp("input_age", "s", 0.0, "age of the newest inputs"),
-        out("tau_hip", "N.m", 0.0, "supervised hip torque"),
-        out("tau_knee", "N.m", 0.0, "supervised knee torque"),
+        out("tau_hip", "N.m", 0.0, "supervised hip torque", group="tau"),
+        out("tau_knee", "N.m", 0.0, "supervised knee torque", group="tau"),
         out("reasons", "1", 0, "reason bitmask", type=PortType.INTEGER),
         out("active", "1", False, "supervisor intervened", type=PortType.BOOLEAN),
         out("fader", "1", 1.0, "soft-stop fader"),
@@ -97,7 +97,7 @@ class SafetySupervisor(Component):
     )
     PERIOD_NS = ASSISTANCE_PERIOD_NS
     FEEDTHROUGH = dict.fromkeys(
-        ("tau_hip", "tau_knee", "reasons", "active", "fader"), tuple(p.name for p in PORTS[:10])
+        ("tau", "reasons", "active", "fader"), ("tau_cmd", "q", "qd", "F_int", "estop", "heartbeat", "input_age")
     )
     CAN_SAVE_STATE = True
 
@@ -121,15 +121,16 @@ class SafetySupervisor(Component):
         self._state = saved
 
     def _compute(self, dt: float) -> None:
-        u, y = self.u, self.y
+        u, y, U, Y = self.u, self.y, self.U, self.Y
         res = self._core.update(
-            self._state, dt, (u[0], u[1]), (u[2], u[3]), (u[4], u[5]), u[6], bool(u[7]),
-            u[8] if self._use_heartbeat else None, u[9],
+            self._state, dt, (u[U.tau_cmd_hip], u[U.tau_cmd_knee]), (u[U.q_hip], u[U.q_knee]),
+            (u[U.qd_hip], u[U.qd_knee]), u[U.F_int], bool(u[U.estop]),
+            u[U.heartbeat] if self._use_heartbeat else None, u[U.input_age],
         )
-        y[0], y[1] = res.tau[0], res.tau[1]
-        y[2] = res.reasons
-        y[3] = res.reasons != 0
-        y[4] = self._state.fader
+        y[Y.tau_hip], y[Y.tau_knee] = res.tau[0], res.tau[1]
+        y[Y.reasons] = res.reasons
+        y[Y.active] = res.reasons != 0
+        y[Y.fader] = self._state.fader
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute(dt_ns * 1e-9)
