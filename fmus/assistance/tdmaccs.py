@@ -66,12 +66,12 @@ class DMPGaitGenerator(Component):
 
     PORTS = (
         inp("r0", "1", 1.0, "desired amplitude modulation factor", min=0.0),
-        out("q_ref_hip", "rad", 0.0, "reference hip angle"),
-        out("q_ref_knee", "rad", 0.0, "reference knee angle"),
-        out("qd_ref_hip", "rad/s", 0.0, "reference hip velocity"),
-        out("qd_ref_knee", "rad/s", 0.0, "reference knee velocity"),
-        out("qdd_ref_hip", "rad/s2", 0.0, "reference hip acceleration"),
-        out("qdd_ref_knee", "rad/s2", 0.0, "reference knee acceleration"),
+        out("q_ref_hip", "rad", 0.0, "reference hip angle", group="q_ref"),
+        out("q_ref_knee", "rad", 0.0, "reference knee angle", group="q_ref"),
+        out("qd_ref_hip", "rad/s", 0.0, "reference hip velocity", group="qd_ref"),
+        out("qd_ref_knee", "rad/s", 0.0, "reference knee velocity", group="qd_ref"),
+        out("qdd_ref_hip", "rad/s2", 0.0, "reference hip acceleration", group="qdd_ref"),
+        out("qdd_ref_knee", "rad/s2", 0.0, "reference knee acceleration", group="qdd_ref"),
         out("ref_x", "m", 0.0, "reference ankle x in H"),
         out("ref_y", "m", -0.8, "reference ankle y in H"),
         out("ref_vx", "m/s", 0.0, "reference ankle velocity x"),
@@ -107,31 +107,31 @@ class DMPGaitGenerator(Component):
             self._model = TwoLinkModel(TwoLinkParameters(L1=p["thigh_length"], L2=p["shank_length"]))
         except ControllerParameterError as exc:
             raise _core_error(self, exc) from exc
-        self._state = self._dmp.initial_state(p["phase0"], float(self.u[0]), gait.derivative)
+        self._state = self._dmp.initial_state(p["phase0"], float(self.u[self.U.r0]), gait.derivative)
         self._kappa = float(p["kappa"])
         self._links = (self._model.params.L1, self._model.params.L2)
         self._write()
 
     def _write(self) -> None:
-        y, st, dmp = self.y, self._state, self._dmp
+        y, Y, st, dmp = self.y, self.Y, self._state, self._dmp
         q = st.q
         qd = st.z / self._kappa
-        y[0], y[1] = q0, q1 = q.tolist()
-        y[2], y[3] = qd.tolist()
-        y[4], y[5] = dmp.acceleration_floats(st)
+        y[Y.q_ref_hip], y[Y.q_ref_knee] = q0, q1 = q.tolist()
+        y[Y.qd_ref_hip], y[Y.qd_ref_knee] = qd.tolist()
+        y[Y.qdd_ref_hip], y[Y.qdd_ref_knee] = dmp.acceleration_floats(st)
         # TwoLinkModel.ankle_position in Python floats (the same expressions); the Jacobian
         # product stays a numpy matmul (BLAS may fuse its multiply-adds)
         L1, L2 = self._links
         t2 = q0 - q1
         c1, s1, c2, s2 = math.cos(q0), math.sin(q0), math.cos(t2), math.sin(t2)
-        y[6], y[7] = L1 * s1 + L2 * s2, -L1 * c1 - L2 * c2
+        y[Y.ref_x], y[Y.ref_y] = L1 * s1 + L2 * s2, -L1 * c1 - L2 * c2
         jac = np.array([[L1 * c1 + L2 * c2, -L2 * c2], [L1 * s1 + L2 * s2, -L2 * s2]])  # TwoLinkModel.ankle_jacobian
-        y[8], y[9] = (jac @ qd).tolist()
-        y[10] = st.phi
-        y[11] = st.r
+        y[Y.ref_vx], y[Y.ref_vy] = (jac @ qd).tolist()
+        y[Y.phase] = st.phi
+        y[Y.amplitude] = st.r
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[0]))
+        self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[self.U.r0]))
         self._write()
 
 
@@ -197,13 +197,13 @@ class DMPTorqueEstimator(Component):
     """
 
     PORTS = (
-        inp("tau_meas_hip", "N.m", 0.0, "measured hip joint torque"),
-        inp("tau_meas_knee", "N.m", 0.0, "measured knee joint torque"),
+        inp("tau_meas_hip", "N.m", 0.0, "measured hip joint torque", group="tau_meas"),
+        inp("tau_meas_knee", "N.m", 0.0, "measured knee joint torque", group="tau_meas"),
         inp("r0", "1", 1.0, "desired amplitude modulation factor", min=0.0),
-        out("tau_int_hip", "N.m", 0.0, "estimated hip interaction torque (eq. 8)"),
-        out("tau_int_knee", "N.m", 0.0, "estimated knee interaction torque (eq. 8)"),
-        out("tau_nts_hip", "N.m", 0.0, "interaction-free hip torque from the DMP"),
-        out("tau_nts_knee", "N.m", 0.0, "interaction-free knee torque from the DMP"),
+        out("tau_int_hip", "N.m", 0.0, "estimated hip interaction torque (eq. 8)", group="tau_int"),
+        out("tau_int_knee", "N.m", 0.0, "estimated knee interaction torque (eq. 8)", group="tau_int"),
+        out("tau_nts_hip", "N.m", 0.0, "interaction-free hip torque from the DMP", group="tau_nts"),
+        out("tau_nts_knee", "N.m", 0.0, "interaction-free knee torque from the DMP", group="tau_nts"),
         par("kappa", "s", 0.3, "temporal scaling (period 2 pi kappa)", min=1e-6),
         par("n_kernels", "1", 50, "number of kernels", min=2, type=PortType.INTEGER),
         par("alpha", "1", 25.0, "alpha_q of the torque DMP", min=1e-9),
@@ -225,17 +225,18 @@ class DMPTorqueEstimator(Component):
             self._dmp = RhythmicDMP.from_demonstration(params, template)
         except ControllerParameterError as exc:
             raise _core_error(self, exc) from exc
-        self._state = self._dmp.initial_state(p["phase0"], float(self.u[2]), template)
+        self._state = self._dmp.initial_state(p["phase0"], float(self.u[self.U.r0]), template)
         self._write()
 
     def _write(self) -> None:
-        y, u = self.y, self.u
+        u, y, U, Y = self.u, self.y, self.U, self.Y
         nts0, nts1 = self._state.q.tolist()
-        y[0], y[1] = u[0] - nts0, u[1] - nts1  # Zhou 2024, eq. 8: tau_I = tau - tau_nts
-        y[2], y[3] = nts0, nts1
+        # Zhou 2024, eq. 8: tau_I = tau - tau_nts
+        y[Y.tau_int_hip], y[Y.tau_int_knee] = u[U.tau_meas_hip] - nts0, u[U.tau_meas_knee] - nts1
+        y[Y.tau_nts_hip], y[Y.tau_nts_knee] = nts0, nts1
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[2]))  # Zhou 2024, eqs 6-7
+        self._dmp.step(self._state, dt_ns * 1e-9, float(self.u[self.U.r0]))  # Zhou 2024, eqs 6-7
         self._write()
 
 
@@ -275,16 +276,16 @@ class Regulator(Component):
     """
 
     PORTS = (
-        inp("tau_int_hip", "N.m", 0.0, "estimated interaction torque, hip"),
-        inp("tau_int_knee", "N.m", 0.0, "estimated interaction torque, knee"),
-        out("u_hip", "rad/(N.m)", 0.0, "deformation factor, hip"),
-        out("u_knee", "rad/(N.m)", 0.0, "deformation factor, knee"),
-        out("tau_int_trunc_hip", "N.m", 0.0, "dead-zone truncated interaction torque, hip"),
-        out("tau_int_trunc_knee", "N.m", 0.0, "dead-zone truncated interaction torque, knee"),
+        inp("tau_int_hip", "N.m", 0.0, "estimated interaction torque, hip", group="tau_int"),
+        inp("tau_int_knee", "N.m", 0.0, "estimated interaction torque, knee", group="tau_int"),
+        out("u_hip", "rad/(N.m)", 0.0, "deformation factor, hip", group="u"),
+        out("u_knee", "rad/(N.m)", 0.0, "deformation factor, knee", group="u"),
+        out("tau_int_trunc_hip", "N.m", 0.0, "dead-zone truncated interaction torque, hip", group="tau_int_trunc"),
+        out("tau_int_trunc_knee", "N.m", 0.0, "dead-zone truncated interaction torque, knee", group="tau_int_trunc"),
         out("r0", "1", 1.0, "desired amplitude factor"),
         out("soft_stop", "1", False, "soft stop active", type=PortType.BOOLEAN),
-        out("mode_hip", "1", 0, "mode at the hip", type=PortType.INTEGER),
-        out("mode_knee", "1", 0, "mode at the knee", type=PortType.INTEGER),
+        out("mode_hip", "1", 0, "mode at the hip", type=PortType.INTEGER, group="mode"),
+        out("mode_knee", "1", 0, "mode at the knee", type=PortType.INTEGER, group="mode"),
         par("tau_n_hip", "N.m", 10.0, "nominal interaction torque, hip", min=1e-9),
         par("tau_n_knee", "N.m", 8.0, "nominal interaction torque, knee", min=1e-9),
         par("k_tau", "1", 0.5, "transition start fraction", min=1e-9, max=1.0),
@@ -298,9 +299,7 @@ class Regulator(Component):
         par("threshold_knee", "N.m", 1.5, "dead-zone threshold, knee", min=0.0),
     )
     PERIOD_NS = ASSISTANCE_PERIOD_NS
-    FEEDTHROUGH = {n: ("tau_int_hip", "tau_int_knee") for n in ("u_hip", "u_knee", "tau_int_trunc_hip",
-                                                                 "tau_int_trunc_knee", "r0", "soft_stop",
-                                                                 "mode_hip", "mode_knee")}
+    FEEDTHROUGH = dict.fromkeys(("u", "tau_int_trunc", "r0", "soft_stop", "mode"), ("tau_int",))
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
@@ -325,19 +324,19 @@ class Regulator(Component):
         self._state = saved
 
     def _compute(self, t_ns: int) -> None:
-        u, y = self.u, self.y
+        u, y, U, Y = self.u, self.y, self.U, self.Y
         tau = self._tau
-        tau[0], tau[1] = u[0], u[1]
+        t0, t1 = u[U.tau_int_hip], u[U.tau_int_knee]
+        tau[0], tau[1] = t0, t1
         res = self._core.update(self._state, t_ns * 1e-9, tau)
         thr0, thr1 = self._thresholds
-        t0, t1 = u[0], u[1]
-        y[0], y[1] = float(res.u[0]), float(res.u[1])
+        y[Y.u_hip], y[Y.u_knee] = res.u.tolist()  # the deformation factor per joint (eq. 16)
         # Zhou 2024, eq. 9 (controllers.dmp.dead_zone, inlined for the 800 Hz path)
-        y[2] = t0 if abs(t0) > thr0 else 0.0
-        y[3] = t1 if abs(t1) > thr1 else 0.0
-        y[4] = res.r0
-        y[5] = res.soft_stop
-        y[6], y[7] = int(res.mode[0]), int(res.mode[1])
+        y[Y.tau_int_trunc_hip] = t0 if abs(t0) > thr0 else 0.0
+        y[Y.tau_int_trunc_knee] = t1 if abs(t1) > thr1 else 0.0
+        y[Y.r0] = res.r0
+        y[Y.soft_stop] = res.soft_stop
+        y[Y.mode_hip], y[Y.mode_knee] = int(res.mode[0]), int(res.mode[1])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute(t_ns)
@@ -365,10 +364,10 @@ class InteractionArming(Component):
     """
 
     PORTS = (
-        inp("tau_int_hip", "N.m", 0.0, "interaction torque, hip"),
-        inp("tau_int_knee", "N.m", 0.0, "interaction torque, knee"),
-        out("tau_hip", "N.m", 0.0, "interaction torque after the fade-in, hip"),
-        out("tau_knee", "N.m", 0.0, "interaction torque after the fade-in, knee"),
+        inp("tau_int_hip", "N.m", 0.0, "interaction torque, hip", group="tau_int"),
+        inp("tau_int_knee", "N.m", 0.0, "interaction torque, knee", group="tau_int"),
+        out("tau_hip", "N.m", 0.0, "interaction torque after the fade-in, hip", group="tau"),
+        out("tau_knee", "N.m", 0.0, "interaction torque after the fade-in, knee", group="tau"),
         par("arm_time", "s", 0.5, "fade-in time of the interaction torque after the start", min=0.0),
     )
     PERIOD_NS = 1_250_000
@@ -390,9 +389,9 @@ class InteractionArming(Component):
         else:
             x = elapsed / self._arm_ns
             w = x * x * (3.0 - 2.0 * x)
-        u, y = self.u, self.y
-        y[0] = w * u[0]
-        y[1] = w * u[1]
+        u, y, U, Y = self.u, self.y, self.U, self.Y
+        y[Y.tau_hip] = w * u[U.tau_int_hip]
+        y[Y.tau_knee] = w * u[U.tau_int_knee]
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         # outputs at t + P from the inputs at t (held): the fade factor of the step start
