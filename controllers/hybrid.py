@@ -457,12 +457,34 @@ class HybridParameters:
 
 @dataclass
 class HybridState:
-    """Mutable state of the hybrid controller: the last nearest segment (-1: none)."""
+    """Mutable state of the hybrid controller, in one place to copy, save and restore.
+
+    Attributes
+    ----------
+    nearest_index : int
+        The ankle's last nearest path segment (-1: none).
+    desired_index : int
+        The desired point's last nearest segment on the reference path (-1: none).
+    last_desired : tuple
+        ``(x [m], y [m], NearestPoint or None)``: the last desired point looked
+        up and its nearest point on the reference path, so that a desired point
+        held over several steps (a slower interaction layer) is looked up once.
+    qdd : ndarray or None
+        Joint acceleration estimate [rad/s2] for the inertia term of eq. 17
+        (:meth:`HybridController.estimate_acceleration`); None: no estimate.
+    qd_prev : tuple of float or None
+        The joint velocities of the previous sample [rad/s] (None before the first).
+    """
 
     nearest_index: int = -1
+    desired_index: int = -1
+    last_desired: tuple = (math.nan, math.nan, None)
+    qdd: np.ndarray | None = None
+    qd_prev: tuple[float, float] | None = None
 
     def copy(self) -> "HybridState":
-        return HybridState(self.nearest_index)
+        qdd = None if self.qdd is None else self.qdd.copy()
+        return HybridState(self.nearest_index, self.desired_index, self.last_desired, qdd, self.qd_prev)
 
 
 @dataclass
@@ -527,8 +549,24 @@ class HybridController:
             self._two_link = None
 
     def initial_state(self) -> HybridState:
-        """A fresh state (no previous nearest point)."""
-        return HybridState()
+        """A fresh state: no previous nearest point, a zero acceleration estimate if eq. 17 uses one."""
+        return HybridState(qdd=np.zeros(2) if self.params.inertia_compensation > 0.0 else None)
+
+    @staticmethod
+    def estimate_acceleration(state: HybridState, qd_hip: float, qd_knee: float, dt: float, alpha: float) -> None:
+        """Advance ``state.qdd`` [rad/s2] with a new velocity sample (for the inertia term of eq. 17).
+
+        The backward difference of the last two samples ``qd_hip``, ``qd_knee``
+        [rad/s], ``dt`` [s] apart, through a first-order low-pass of smoothing
+        factor ``alpha`` [1] (``1 - exp(-2 pi f_c dt)`` for a cut-off ``f_c``).
+        The first sample only primes the difference.
+        """
+        qdd = state.qdd
+        prev = state.qd_prev
+        if prev is not None:
+            qdd[0] += alpha * ((qd_hip - prev[0]) / dt - qdd[0])
+            qdd[1] += alpha * ((qd_knee - prev[1]) / dt - qdd[1])
+        state.qd_prev = (qd_hip, qd_knee)
 
     def friction_compensation(self, qd: np.ndarray) -> np.ndarray:
         """tau_f = tau_s sgn(qd) + gamma qd [N.m] (Yang 2024, eq. 18), sgn smoothed in a band."""

@@ -146,14 +146,14 @@ class HybridController(Component):
         inp("des_y", "m", -0.8, "desired ankle position y in H"),
         inp("des_vx", "m/s", 0.0, "desired ankle velocity x in H"),
         inp("des_vy", "m/s", 0.0, "desired ankle velocity y in H"),
-        inp("tau_a_hip", "N.m", 0.0, "assistive torque tau_a at the hip (eq. 19)"),
-        inp("tau_a_knee", "N.m", 0.0, "assistive torque tau_a at the knee (eq. 19)"),
-        out("tau_hip", "N.m", 0.0, "hip torque command"),
-        out("tau_knee", "N.m", 0.0, "knee torque command"),
-        out("F_n_x", "N", 0.0, "force-field force x (eq. 15)"),
-        out("F_n_y", "N", 0.0, "force-field force y (eq. 15)"),
-        out("F_t_x", "N", 0.0, "velocity-field force x (eq. 16)"),
-        out("F_t_y", "N", 0.0, "velocity-field force y (eq. 16)"),
+        inp("tau_a_hip", "N.m", 0.0, "assistive torque tau_a at the hip (eq. 19)", group="tau_a"),
+        inp("tau_a_knee", "N.m", 0.0, "assistive torque tau_a at the knee (eq. 19)", group="tau_a"),
+        out("tau_hip", "N.m", 0.0, "hip torque command", group="tau"),
+        out("tau_knee", "N.m", 0.0, "knee torque command", group="tau"),
+        out("F_n_x", "N", 0.0, "force-field force x (eq. 15)", group="F_n"),
+        out("F_n_y", "N", 0.0, "force-field force y (eq. 15)", group="F_n"),
+        out("F_t_x", "N", 0.0, "velocity-field force x (eq. 16)", group="F_t"),
+        out("F_t_y", "N", 0.0, "velocity-field force y (eq. 16)", group="F_t"),
         out("path_distance", "m", 0.0, "distance s from the ankle to the path"),
         out("path_phase", "1", 0.0, "path parameter (gait phase) of the nearest point"),
         out("nearest_index", "1", 0, "nearest path segment", type=PortType.INTEGER),
@@ -188,11 +188,10 @@ class HybridController(Component):
             type=PortType.BOOLEAN),
     ) + _LINKS
     PERIOD_NS = ASSISTANCE_PERIOD_NS
-    FEEDTHROUGH = {
-        name: ("q_hip", "q_knee", "qd_hip", "qd_knee", "des_x", "des_y", "des_vx", "des_vy", "tau_a_hip", "tau_a_knee")
-        for name in ("tau_hip", "tau_knee", "F_n_x", "F_n_y", "F_t_x", "F_t_y", "path_distance", "path_phase",
-                     "nearest_index", "field_gate")
-    }
+    FEEDTHROUGH = dict.fromkeys(
+        ("tau", "F_n", "F_t", "path_distance", "path_phase", "nearest_index", "field_gate"),
+        ("q", "qd", "des_x", "des_y", "des_vx", "des_vy", "tau_a"),
+    )
     CAN_SAVE_STATE = True
 
     def build_model(self) -> RobotModel:
@@ -222,66 +221,45 @@ class HybridController(Component):
         self._fallback = float(p["fallback_distance"])
         self._trajectory_window = bool(p["trajectory_window"])
         self._swing = swing_edges(self) if p["swing_only"] else None
-        self._state = self._core.initial_state()
-        self._desired_index = -1
-        self._last_des = (math.nan, math.nan, None)
+        self._state = self._core.initial_state()  # with the acceleration estimate if eq. 17 uses one
         self._q = np.zeros(2)
         self._qd = np.zeros(2)
-        self._tau_a = np.zeros(2)
         # joint acceleration estimate for eq. 17's M(q) qdd: filtered backward difference
         self._acc_dt = self.period_ns * 1e-9
         self._acc_alpha = 1.0 - math.exp(-2.0 * math.pi * float(p["acceleration_cutoff"]) * self._acc_dt)
-        self._qdd = np.zeros(2) if p["inertia_compensation"] > 0.0 else None  # None: no estimate, no M(q) qdd
-        self._qd_prev = None
-        saved = (self._state.copy(), self._desired_index, self._last_des)
+        saved = self._state.copy()
         self._compute()
-        self._state, self._desired_index, self._last_des = saved
+        self._state = saved
 
     def _compute(self) -> None:
-        u, y = self.u, self.y
-        q, qd, tau_a = self._q, self._qd, self._tau_a
-        q[0], q[1], qd[0], qd[1] = u[0], u[1], u[2], u[3]
-        des_x, des_y, des_vx, des_vy = u[4], u[5], u[6], u[7]
-        tau_a[0], tau_a[1] = u[8], u[9]
+        u, y, U, Y = self.u, self.y, self.U, self.Y
+        st = self._state
+        q, qd = self._q, self._qd
+        q[0], q[1], qd[0], qd[1] = u[U.q_hip], u[U.q_knee], u[U.qd_hip], u[U.qd_knee]
+        des_x, des_y, des_vx, des_vy = u[U.des_x], u[U.des_y], u[U.des_vx], u[U.des_vy]
         # where the desired point sits on the reference path: the path offset
-        if des_x == self._last_des[0] and des_y == self._last_des[1]:
-            d = self._last_des[2]  # the interaction layer holds its output between its (slower) steps
+        last = st.last_desired
+        if des_x == last[0] and des_y == last[1]:
+            d = last[2]  # the interaction layer holds its output between its (slower) steps
         else:
-            d = nearest_point(self._path, des_x, des_y, self._desired_index, self._window, self._fallback)
-            self._desired_index = d.index
-            self._last_des = (des_x, des_y, d)
+            d = nearest_point(self._path, des_x, des_y, st.desired_index, self._window, self._fallback)
+            st.desired_index = d.index
+            st.last_desired = (des_x, des_y, d)
         center = d.index if self._trajectory_window else None
         gate = 1.0 if self._swing is None else swing_gate(d.parameter, *self._swing)
         # the core's update without its output arrays (same numbers)
-        res = self._core.update_scalars(self._state, q, qd, des_x - d.x, des_y - d.y, des_vx - d.vx, des_vy - d.vy,
-                                        self._qdd, (float(tau_a[0]), float(tau_a[1])), center, gate)
-        y[0], y[1], y[2], y[3], y[4], y[5] = res[:6]
-        y[6] = res[8]
-        y[7] = res[9].parameter
-        y[8] = res[9].index
-        y[9] = gate
+        res = self._core.update_scalars(st, q, qd, des_x - d.x, des_y - d.y, des_vx - d.vx, des_vy - d.vy,
+                                        st.qdd, (float(u[U.tau_a_hip]), float(u[U.tau_a_knee])), center, gate)
+        y[Y.tau_hip], y[Y.tau_knee], y[Y.F_n_x], y[Y.F_n_y], y[Y.F_t_x], y[Y.F_t_y] = res[:6]
+        near = res[9]
+        y[Y.path_distance] = res[8]
+        y[Y.path_phase] = near.parameter
+        y[Y.nearest_index] = near.index
+        y[Y.field_gate] = gate
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        if self._qdd is not None:
-            self._estimate_acceleration()
+        st = self._state
+        if st.qdd is not None:
+            u, U = self.u, self.U
+            self._core.estimate_acceleration(st, u[U.qd_hip], u[U.qd_knee], self._acc_dt, self._acc_alpha)
         self._compute()
-
-    def _estimate_acceleration(self) -> None:
-        """qdd from the measured qd: backward difference, first-order low-pass (for eq. 17)."""
-        u, a, qdd = self.u, self._acc_alpha, self._qdd
-        h, k = u[2], u[3]
-        prev = self._qd_prev
-        if prev is not None:
-            qdd[0] += a * ((h - prev[0]) / self._acc_dt - qdd[0])
-            qdd[1] += a * ((k - prev[1]) / self._acc_dt - qdd[1])
-        self._qd_prev = (h, k)
-
-    def _get_state(self):
-        acc = None if self._qdd is None else (self._qdd.copy(), self._qd_prev)
-        return (self._state.copy(), self._desired_index, self._last_des, acc)
-
-    def _set_state(self, s) -> None:
-        self._state, self._desired_index, self._last_des = s[0].copy(), s[1], s[2]
-        if s[3] is not None:
-            self._qdd[:] = s[3][0]
-            self._qd_prev = s[3][1]

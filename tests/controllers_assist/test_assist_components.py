@@ -331,3 +331,17 @@ def test_swing_only_rejects_an_empty_swing_phase():
     c.set("swing_end", 0.5)
     with pytest.raises(ParameterError, match="swing_start = swing_end"):
         c.initialize(0)
+
+
+def test_hybrid_shell_keeps_no_algorithm_state_of_its_own():
+    # the nearest points, the desired point's lookup and the acceleration estimate live in the
+    # core's HybridState: save/restore are the Component defaults (a copy of self._state)
+    assert "_get_state" not in vars(HybridController) and "_set_state" not in vars(HybridController)
+    c = HybridController()
+    c.set("inertia_compensation", 0.5)
+    c.initialize(0)
+    c.do_step(0, P_NS)
+    state = c.save_state()[-1]
+    assert state is not c._state
+    assert_allclose(state.qdd, c._state.qdd, rtol=0, atol=0)
+    c.terminate()

@@ -4,13 +4,14 @@ import math
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
+from numpy.testing import assert_allclose, assert_array_equal
 
 from controllers.dmp import ReferenceGait
 from controllers.errors import ControllerParameterError
 from controllers.hybrid import (
     HybridController,
     HybridParameters,
+    HybridState,
     SampledPath,
     force_field,
     nearest_point,
@@ -201,3 +202,19 @@ def test_bad_path():
         SampledPath([[0.0, 0.0]], [[0.0, 0.0]])
     with pytest.raises(ControllerParameterError, match="velocities"):
         SampledPath([[0.0, 0.0], [1.0, 0.0]], [[0.0, 0.0]])
+
+
+def test_state_copy_is_independent_and_estimates_the_acceleration():
+    ctrl = HybridController(HybridParameters(inertia_compensation=0.5), TwoLinkModel(), straight_path())
+    state = ctrl.initial_state()
+    assert_array_equal(state.qdd, [0.0, 0.0])
+    assert HybridController(HybridParameters(), TwoLinkModel(), straight_path()).initial_state().qdd is None
+    dt, alpha = 0.01, 0.5
+    ctrl.estimate_acceleration(state, 1.0, -2.0, dt, alpha)  # the first sample only primes the difference
+    assert_array_equal(state.qdd, [0.0, 0.0])
+    saved = state.copy()
+    ctrl.estimate_acceleration(state, 1.1, -2.2, dt, alpha)
+    assert_allclose(state.qdd, [alpha * 0.1 / dt, alpha * -0.2 / dt], rtol=1e-12)
+    assert_array_equal(saved.qdd, [0.0, 0.0])  # copy() does not share the estimate
+    assert isinstance(saved, HybridState)
+    assert_array_equal(saved.qd_prev, (1.0, -2.0))
