@@ -14,7 +14,13 @@ _spec.loader.exec_module(port_literals)
 
 FMUS = port_literals.ROOT / "fmus"
 #: shells already converted to the port maps: they must stay at zero
-CONVERTED = ("examples.py",)
+CONVERTED = (
+    "examples.py",
+    "assistance/hybrid.py",
+    "assistance/tracking.py",
+    "assistance/supervisor.py",
+    "assistance/tdmaccs.py",
+)
 
 
 def test_the_finder_sees_literals_and_aliases(tmp_path):
