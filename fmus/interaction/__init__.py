@@ -33,6 +33,12 @@ mu, mu_m                  1/kg,   output     HTDA only: current PDA / VDA gains
                           1/(kg.s)
 ========================  ======  =========  =================================================
 
+Both interfaces declare their channels as port groups named by role, so that
+one shell serves both (``u[U.reference]`` is ``[q_ref_hip, q_ref_knee]`` or
+``[ref_x, ref_y]``): inputs ``interaction``, ``reference``, ``reference_rate``;
+outputs ``desired``, ``desired_rate``, ``deformation``. The groups are for the
+shells' code only; the scalar ports above are the FMI variables.
+
 Timing: a step from t to t + P reads the interaction at t (held) and the
 reference as the master presents it, and outputs ``des = ref + deviation``
 where the deviation is the one predicted for t + P. Only the reference

@@ -13,20 +13,23 @@ __all__ = ["INTERACTION_PERIOD_NS"]
 
 INTERACTION_PERIOD_NS = 12_500_000  # 80 Hz
 
+# Both interfaces name their groups by role, so that one shell serves them:
+# inputs interaction, reference, reference_rate; outputs desired, desired_rate, deformation.
 _JOINT_IO = (
-    inp("tau_int_hip", "N.m", 0.0, "interaction torque at the hip (cuff sensors)"),
-    inp("tau_int_knee", "N.m", 0.0, "interaction torque at the knee (cuff sensors)"),
-    inp("q_ref_hip", "rad", 0.0, "reference hip angle"),
-    inp("q_ref_knee", "rad", 0.0, "reference knee angle"),
-    inp("qd_ref_hip", "rad/s", 0.0, "reference hip velocity"),
-    inp("qd_ref_knee", "rad/s", 0.0, "reference knee velocity"),
-    out("q_d_hip", "rad", 0.0, "desired (deformed) hip angle"),
-    out("q_d_knee", "rad", 0.0, "desired (deformed) knee angle"),
-    out("qd_d_hip", "rad/s", 0.0, "desired hip velocity"),
-    out("qd_d_knee", "rad/s", 0.0, "desired knee velocity"),
-    out("deformation_hip", "rad", 0.0, "desired minus reference hip angle"),
-    out("deformation_knee", "rad", 0.0, "desired minus reference knee angle"),
+    inp("tau_int_hip", "N.m", 0.0, "interaction torque at the hip (cuff sensors)", group="interaction"),
+    inp("tau_int_knee", "N.m", 0.0, "interaction torque at the knee (cuff sensors)", group="interaction"),
+    inp("q_ref_hip", "rad", 0.0, "reference hip angle", group="reference"),
+    inp("q_ref_knee", "rad", 0.0, "reference knee angle", group="reference"),
+    inp("qd_ref_hip", "rad/s", 0.0, "reference hip velocity", group="reference_rate"),
+    inp("qd_ref_knee", "rad/s", 0.0, "reference knee velocity", group="reference_rate"),
+    out("q_d_hip", "rad", 0.0, "desired (deformed) hip angle", group="desired"),
+    out("q_d_knee", "rad", 0.0, "desired (deformed) knee angle", group="desired"),
+    out("qd_d_hip", "rad/s", 0.0, "desired hip velocity", group="desired_rate"),
+    out("qd_d_knee", "rad/s", 0.0, "desired knee velocity", group="desired_rate"),
+    out("deformation_hip", "rad", 0.0, "desired minus reference hip angle", group="deformation"),
+    out("deformation_knee", "rad", 0.0, "desired minus reference knee angle", group="deformation"),
 )
+# channel by channel: a group-to-group entry would make each output depend on both channels
 _JOINT_FEEDTHROUGH = {
     "q_d_hip": ("q_ref_hip",),
     "q_d_knee": ("q_ref_knee",),
@@ -35,18 +38,18 @@ _JOINT_FEEDTHROUGH = {
 }
 
 _TASK_IO = (
-    inp("F_int_x", "N", 0.0, "interaction force at the ankle, x (virtual interaction force)"),
-    inp("F_int_y", "N", 0.0, "interaction force at the ankle, y (virtual interaction force)"),
-    inp("ref_x", "m", 0.0, "reference ankle position x in H"),
-    inp("ref_y", "m", -0.8, "reference ankle position y in H"),
-    inp("ref_vx", "m/s", 0.0, "reference ankle velocity x"),
-    inp("ref_vy", "m/s", 0.0, "reference ankle velocity y"),
-    out("des_x", "m", 0.0, "desired (deformed) ankle position x"),
-    out("des_y", "m", -0.8, "desired (deformed) ankle position y"),
-    out("des_vx", "m/s", 0.0, "desired ankle velocity x"),
-    out("des_vy", "m/s", 0.0, "desired ankle velocity y"),
-    out("deformation_x", "m", 0.0, "desired minus reference ankle x"),
-    out("deformation_y", "m", 0.0, "desired minus reference ankle y"),
+    inp("F_int_x", "N", 0.0, "interaction force at the ankle, x (virtual interaction force)", group="interaction"),
+    inp("F_int_y", "N", 0.0, "interaction force at the ankle, y (virtual interaction force)", group="interaction"),
+    inp("ref_x", "m", 0.0, "reference ankle position x in H", group="reference"),
+    inp("ref_y", "m", -0.8, "reference ankle position y in H", group="reference"),
+    inp("ref_vx", "m/s", 0.0, "reference ankle velocity x", group="reference_rate"),
+    inp("ref_vy", "m/s", 0.0, "reference ankle velocity y", group="reference_rate"),
+    out("des_x", "m", 0.0, "desired (deformed) ankle position x", group="desired"),
+    out("des_y", "m", -0.8, "desired (deformed) ankle position y", group="desired"),
+    out("des_vx", "m/s", 0.0, "desired ankle velocity x", group="desired_rate"),
+    out("des_vy", "m/s", 0.0, "desired ankle velocity y", group="desired_rate"),
+    out("deformation_x", "m", 0.0, "desired minus reference ankle x", group="deformation"),
+    out("deformation_y", "m", 0.0, "desired minus reference ankle y", group="deformation"),
 )
 _TASK_FEEDTHROUGH = {
     "des_x": ("ref_x",),
@@ -62,10 +65,10 @@ _SAMPLES_PER_UPDATE = par(
 
 
 class _DeviationComponent(Component):
-    """Shared shell: 2 channels, reads (interaction, ref, ref rate), writes (des, des rate, deviation).
+    """Shared shell: 2 channels, reads (interaction, reference, reference_rate), writes (desired, desired_rate, deformation).
 
-    Input order in PORTS: interaction 0-1, reference 2-3, reference rate 4-5;
-    output order: desired 0-1, desired rate 2-3, deviation 4-5.
+    The groups are those of ``_JOINT_IO`` and ``_TASK_IO``; the core returns the
+    deviation and its rate, the shell adds the reference.
     """
 
     PERIOD_NS = INTERACTION_PERIOD_NS
@@ -91,19 +94,17 @@ class _DeviationComponent(Component):
         self._write(np.zeros(2), np.zeros(2))
 
     def _write(self, dev: np.ndarray, rate: np.ndarray) -> None:
-        u, y = self.u, self.y
+        u, y, U, Y = self.u, self.y, self.U, self.Y
         d0, d1 = float(dev[0]), float(dev[1])
         r0, r1 = float(rate[0]), float(rate[1])
-        y[0] = u[2] + d0
-        y[1] = u[3] + d1
-        y[2] = u[4] + r0
-        y[3] = u[5] + r1
-        y[4] = d0
-        y[5] = d1
+        ref0, ref1 = u[U.reference]
+        ref_rate0, ref_rate1 = u[U.reference_rate]
+        y[Y.desired] = (ref0 + d0, ref1 + d1)
+        y[Y.desired_rate] = (ref_rate0 + r0, ref_rate1 + r1)
+        y[Y.deformation] = (d0, d1)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         f = self._interaction
-        f[0] = self.u[0]
-        f[1] = self.u[1]
+        f[0], f[1] = self.u[self.U.interaction]
         dev, rate = self._advance(f)
         self._write(dev, rate)

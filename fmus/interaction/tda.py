@@ -124,7 +124,7 @@ class TDAPredictor(_TDAMixin):
     qd_ref_hip, qd_ref_knee : input [rad/s]
         Reference velocity.
     u_hip, u_knee : input [rad/(N.m)]
-        Deformation factor from the regulator (eq. 16), held over the step.
+        Deformation factor from the regulator (eq. 16), held over the step (group ``deformation_factor``).
     q_d_hip, q_d_knee : output [rad]
         Desired trajectory, reference plus the window deviation at t + P.
     qd_d_hip, qd_d_knee : output [rad/s]
@@ -140,8 +140,10 @@ class TDAPredictor(_TDAMixin):
     """
 
     PORTS = _JOINT_IO + (
-        inp("u_hip", "rad/(N.m)", 0.0, "deformation factor u, hip (regulator eq. 16)", min=0.0),
-        inp("u_knee", "rad/(N.m)", 0.0, "deformation factor u, knee (regulator eq. 16)", min=0.0),
+        inp("u_hip", "rad/(N.m)", 0.0, "deformation factor u, hip (regulator eq. 16)", min=0.0,
+            group="deformation_factor"),
+        inp("u_knee", "rad/(N.m)", 0.0, "deformation factor u, knee (regulator eq. 16)", min=0.0,
+            group="deformation_factor"),
     ) + _TDA_COMMON
     FEEDTHROUGH = _JOINT_FEEDTHROUGH
 
@@ -149,9 +151,9 @@ class TDAPredictor(_TDAMixin):
         return (1.0, 1.0)  # u enters with the torque, per update
 
     def _advance(self, f):
-        u = self.u
-        f[0] *= u[6]  # Zhou 2024, eq. 13: V(t) u with u = diag(u_hip, u_knee)
-        f[1] *= u[7]
+        u_hip, u_knee = self.u[self.U.deformation_factor]
+        f[0] *= u_hip  # Zhou 2024, eq. 13: V(t) u with u = diag(u_hip, u_knee)
+        f[1] *= u_knee
         return self._core.update(self._state, f)
 
 
