@@ -39,7 +39,7 @@ mass by ``mu_m = N f (N+1) ||w|| / (K_m 1^T w)`` [1/(kg.s)]
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -509,16 +509,24 @@ class HTDAState:
         Integral of the VDA velocity deviation (global deformation), (2,) [m].
     gains : numpy.ndarray
         Current (mu, mu_m) [1/kg, 1/(kg.s)].
+    previous_reference_velocity : numpy.ndarray
+        Reference ankle velocity of the previous update, (2,) [m/s]; its
+        difference to the current one is the reference acceleration of the
+        model terms (:meth:`HierarchicalTrajectoryDeformation.update_from_force`).
     """
 
     velocity_window: np.ndarray
     position_window: np.ndarray
     offset: np.ndarray
     gains: np.ndarray
+    previous_reference_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     def copy(self) -> "HTDAState":
         """An independent copy."""
-        return HTDAState(self.velocity_window.copy(), self.position_window.copy(), self.offset.copy(), self.gains.copy())
+        return HTDAState(
+            self.velocity_window.copy(), self.position_window.copy(), self.offset.copy(), self.gains.copy(),
+            self.previous_reference_velocity.copy(),
+        )
 
 
 class HierarchicalTrajectoryDeformation:
@@ -564,11 +572,19 @@ class HierarchicalTrajectoryDeformation:
         self._sum_pos, self._sum_pos2 = float(self._pda[2].sum()), float((self._pda[2] ** 2).sum())
         self._sum_vel, self._sum_vel2 = float(self._vda[1].sum()), float((self._vda[1] ** 2).sum())
 
-    def initial_state(self) -> HTDAState:
-        """No deformation; gains at their initial values clipped to the bounds."""
+    def initial_state(self, reference_velocity=(0.0, 0.0)) -> HTDAState:
+        """No deformation; gains at their initial values clipped to the bounds.
+
+        Parameters
+        ----------
+        reference_velocity : array_like
+            Reference ankle velocity at the start [m/s], the previous one of
+            the first update.
+        """
         n = self.params.n_waypoints
         g = np.clip([self.params.mu, self.params.mu_m], self._lb, self._ub)
-        return HTDAState(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(2), g)
+        return HTDAState(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(2), g,
+                         np.array(reference_velocity, dtype=float))
 
     # ---------------------------------------------------- gain optimisation
     def gain_problem(self, f_t: np.ndarray, f_n: np.ndarray, terms: GainModelTerms) -> tuple[np.ndarray, np.ndarray, float]:
@@ -631,6 +647,75 @@ class HierarchicalTrajectoryDeformation:
         p, q, _ = self.gain_problem(f_t, f_n, terms)
         state.gains[:] = box_qp_2d(p, q, self._lb, self._ub, state.gains)
         return state.gains
+
+    def reference_terms(
+        self, state: HTDAState, model: PlanarLegModel, reference_position: np.ndarray, reference_velocity: np.ndarray
+    ) -> GainModelTerms | None:
+        """Model terms of eq. 13 at the reference configuration, None at the straight knee.
+
+        The joint configuration is the inverse kinematics of the reference
+        ankle position, the joint velocity ``J^-1 V``, the task acceleration
+        the difference of the reference velocity to the previous update's
+        (``state.previous_reference_velocity``) over the update period.
+
+        Parameters
+        ----------
+        state : HTDAState
+            Read only.
+        model : PlanarLegModel
+            The robot's links.
+        reference_position : numpy.ndarray
+            Reference ankle position at t_s [m].
+        reference_velocity : numpy.ndarray
+            Reference ankle velocity at t_s [m/s].
+        """
+        q = model.inverse_kinematics(reference_position)
+        j = model.jacobian(q)
+        if abs(np.linalg.det(j)) < 1e-6:  # straight knee: no inverse, keep the gains
+            return None
+        qd = np.linalg.solve(j, reference_velocity)
+        acc = (reference_velocity - state.previous_reference_velocity) / self.params.update_period
+        return GainModelTerms.from_model(model, q, qd, acc, reference_velocity)
+
+    def update_from_force(
+        self,
+        state: HTDAState,
+        force: np.ndarray,
+        reference_position: np.ndarray,
+        reference_velocity: np.ndarray,
+        model: PlanarLegModel,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One update from the virtual interaction force at the reference (Yang 2024, eqs 3-14).
+
+        Splits the force along the reference velocity (eqs 3-4), builds the
+        model terms at the reference (:meth:`reference_terms`) when the gains
+        are optimised and the force is not zero, then runs :meth:`update`;
+        the reference velocity becomes the state's previous one.
+
+        Parameters
+        ----------
+        state : HTDAState
+            Updated in place.
+        force : numpy.ndarray
+            Virtual interaction force f_v at t_s [N].
+        reference_position : numpy.ndarray
+            Reference ankle position at t_s [m].
+        reference_velocity : numpy.ndarray
+            Reference ankle velocity at t_s [m/s] (the tangent of eq. 3).
+        model : PlanarLegModel
+            The robot's links, for the model terms of eq. 13.
+
+        Returns
+        -------
+        position_deviation, velocity_deviation : numpy.ndarray
+            As :meth:`update` [m], [m/s].
+        """
+        f_t, f_n = tangential_normal_split(force, reference_velocity)  # Yang 2024, eqs 3-4
+        optimise = self.params.optimise_gains and (force[0] != 0.0 or force[1] != 0.0)
+        terms = self.reference_terms(state, model, reference_position, reference_velocity) if optimise else None
+        dev, rate = self.update(state, f_t, f_n, terms)
+        state.previous_reference_velocity[:] = reference_velocity
+        return dev, rate
 
     # ------------------------------------------------------------- update
     def update(

@@ -5,13 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.errors import ControllerParameterError
-from controllers.htda import (
-    GainModelTerms,
-    HierarchicalTrajectoryDeformation,
-    HTDAParameters,
-    PlanarLegModel,
-    tangential_normal_split,
-)
+from controllers.htda import HierarchicalTrajectoryDeformation, HTDAParameters, PlanarLegModel
 from cosim.ports import PortType, out, par
 
 from .base import _SAMPLES_PER_UPDATE, _TASK_FEEDTHROUGH, _TASK_IO, _DeviationComponent
@@ -26,7 +20,10 @@ class HTDATask(_DeviationComponent):
     Each update splits the interaction force along the reference velocity
     (eqs 3-4), optimises (mu, mu_m) within their bounds (eqs 12-14, exact 2-D
     box QP, model terms of an analytic 2-link robot at the reference
-    configuration), then applies VDA and PDA (see :mod:`controllers.htda`).
+    configuration), then applies VDA and PDA
+    (:meth:`controllers.htda.HierarchicalTrajectoryDeformation.update_from_force`;
+    all its state, the previous reference velocity included, is the core's
+    :class:`~controllers.htda.HTDAState`, saved and restored by the Component defaults).
 
     Ports
     -----
@@ -137,39 +134,21 @@ class HTDATask(_DeviationComponent):
             shank_mass=p["shank_mass"], thigh_com=p["thigh_com"], shank_com=p["shank_com"],
             thigh_inertia=p["thigh_inertia"], shank_inertia=p["shank_inertia"],
         )
-        self._optimise = bool(p["optimise_gains"])
-        self._state = self._core.initial_state()
-        self._prev_ref_v = np.array([self.u[4], self.u[5]], dtype=float)
+        u, U = self.u, self.U
+        self._state = self._core.initial_state(u[U.reference_rate])
         self._ref_v = np.zeros(2)
         self._ref_p = np.zeros(2)
-        self.y[6], self.y[7] = float(self._state.gains[0]), float(self._state.gains[1])
+        self._write_gains()
 
-    def _terms(self) -> GainModelTerms | None:
-        model = self._model
-        q = model.inverse_kinematics(self._ref_p)
-        j = model.jacobian(q)
-        if abs(np.linalg.det(j)) < 1e-6:  # straight knee: no inverse, keep the gains
-            return None
-        qd = np.linalg.solve(j, self._ref_v)
-        acc = (self._ref_v - self._prev_ref_v) / self._dt
-        return GainModelTerms.from_model(model, q, qd, acc, self._ref_v)
+    def _write_gains(self) -> None:
+        y, Y, g = self.y, self.Y, self._state.gains
+        y[Y.mu], y[Y.mu_m] = float(g[0]), float(g[1])
 
     def _advance(self, f):
-        u = self.u
+        u, U = self.u, self.U
         rv, rp = self._ref_v, self._ref_p
-        rv[0], rv[1] = u[4], u[5]
-        rp[0], rp[1] = u[2], u[3]
-        f_t, f_n = tangential_normal_split(f, rv)  # Yang 2024, eqs 3-4
-        terms = self._terms() if self._optimise and (f[0] != 0.0 or f[1] != 0.0) else None
-        dev, rate = self._core.update(self._state, f_t, f_n, terms)
-        self._prev_ref_v[:] = rv
-        g = self._state.gains
-        self.y[6], self.y[7] = float(g[0]), float(g[1])
+        rv[0], rv[1] = u[U.reference_rate]
+        rp[0], rp[1] = u[U.reference]
+        dev, rate = self._core.update_from_force(self._state, f, rp, rv, self._model)
+        self._write_gains()
         return dev, rate
-
-    def _get_state(self):
-        return (self._state.copy(), self._prev_ref_v.copy())
-
-    def _set_state(self, s) -> None:
-        self._state = s[0].copy()
-        self._prev_ref_v = s[1].copy()

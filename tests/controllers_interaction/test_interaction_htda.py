@@ -271,3 +271,27 @@ def test_interaction_planar_model_matches_independent_twolink_model():
         assert_allclose(mine.jacobian(q), other.ankle_jacobian(q), rtol=1e-12, atol=1e-15)
         assert_allclose(mine.jacobian_derivative(q, qd), other.ankle_jacobian_dot(q, qd), rtol=1e-12, atol=1e-14)
         assert_allclose(mine.ankle_position(q), other.ankle_position(q), rtol=1e-12)
+
+
+def test_interaction_htda_update_from_force_keeps_the_reference_velocity_in_the_state():
+    core = HierarchicalTrajectoryDeformation(HTDAParameters())
+    model = PlanarLegModel()
+    state = core.initial_state((0.3, -0.1))
+    assert_array_equal(state.previous_reference_velocity, [0.3, -0.1])
+    by_hand = state.copy()
+    force, ref_p, ref_v = np.array([12.0, -4.0]), np.array([0.1, -0.75]), np.array([0.5, 0.2])
+    dev, rate = core.update_from_force(state, force, ref_p, ref_v, model)
+    # the same by hand: split (eqs 3-4), model terms at the reference with the acceleration
+    # from the previous reference velocity, then the update
+    f_t, f_n = tangential_normal_split(force, ref_v)
+    q = model.inverse_kinematics(ref_p)
+    acc = (ref_v - np.array([0.3, -0.1])) / core.params.update_period
+    terms = GainModelTerms.from_model(model, q, np.linalg.solve(model.jacobian(q), ref_v), acc, ref_v)
+    dev0, rate0 = core.update(by_hand, f_t, f_n, terms)
+    assert_array_equal(dev, dev0)
+    assert_array_equal(rate, rate0)
+    assert_array_equal(state.gains, by_hand.gains)
+    assert_array_equal(state.previous_reference_velocity, ref_v)
+    copied = state.copy()
+    copied.previous_reference_velocity[0] = 9.0
+    assert_array_equal(state.previous_reference_velocity, ref_v)
