@@ -27,9 +27,9 @@ class ConstraintTorque(Component):
     Ports
     -----
     q_hip, q_knee : input [rad]
-        Measured joint angles.
+        Measured joint angles (group ``q``).
     F_n_x, F_n_y : input [N]
-        Force-field force at the ankle in H (the hybrid controller's eq. 15).
+        Force-field force at the ankle in H (the hybrid controller's eq. 15; group ``F_n``).
     tau_n_hip, tau_n_knee : output [N.m]
         ``J^T F_n``.
     tau_n : output [N.m]
@@ -41,10 +41,10 @@ class ConstraintTorque(Component):
     """
 
     PORTS = (
-        inp("q_hip", "rad", 0.0, "measured hip angle"),
-        inp("q_knee", "rad", 0.0, "measured knee angle"),
-        inp("F_n_x", "N", 0.0, "force-field force at the ankle, x in H"),
-        inp("F_n_y", "N", 0.0, "force-field force at the ankle, y in H"),
+        inp("q_hip", "rad", 0.0, "measured hip angle", group="q"),
+        inp("q_knee", "rad", 0.0, "measured knee angle", group="q"),
+        inp("F_n_x", "N", 0.0, "force-field force at the ankle, x in H", group="F_n"),
+        inp("F_n_y", "N", 0.0, "force-field force at the ankle, y in H", group="F_n"),
         out("tau_n_hip", "N.m", 0.0, "hip component of J^T F_n"),
         out("tau_n_knee", "N.m", 0.0, "knee component of J^T F_n"),
         out("tau_n", "N.m", 0.0, "norm of J^T F_n"),
@@ -52,8 +52,8 @@ class ConstraintTorque(Component):
         par("shank_length", "m", 0.464, "robot shank length L2", min=1e-3),
     )
     PERIOD_NS = 1_250_000
-    _INPUTS = ("q_hip", "q_knee", "F_n_x", "F_n_y")
-    FEEDTHROUGH = {"tau_n_hip": _INPUTS, "tau_n_knee": _INPUTS, "tau_n": _INPUTS}
+    # tau_n_hip and tau_n_knee form no group: tau_n is the name of the norm
+    FEEDTHROUGH = {"tau_n_hip": ("q", "F_n"), "tau_n_knee": ("q", "F_n"), "tau_n": ("q", "F_n")}
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
@@ -63,15 +63,16 @@ class ConstraintTorque(Component):
         self._compute()
 
     def _compute(self) -> None:
-        u, y = self.u, self.y
-        q1, q2, fx, fy = u[0], u[1], u[2], u[3]
+        u, y, U, Y = self.u, self.y, self.U, self.Y
+        # one read per port: slicing a group (u[U.q]) builds a list, which costs more here
+        q1, q2, fx, fy = u[U.q_hip], u[U.q_knee], u[U.F_n_x], u[U.F_n_y]
         t2 = q1 - q2
         c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(t2), math.sin(t2)
         l1, l2 = self._l1, self._l2
         # J = [[L1 c1 + L2 c2, -L2 c2], [L1 s1 + L2 s2, -L2 s2]]; tau = J^T F (Yang 2024, eq. 23, ERRATA)
         th = (l1 * c1 + l2 * c2) * fx + (l1 * s1 + l2 * s2) * fy
         tk = -l2 * c2 * fx - l2 * s2 * fy
-        y[0], y[1], y[2] = th, tk, math.hypot(th, tk)
+        y[Y.tau_n_hip], y[Y.tau_n_knee], y[Y.tau_n] = th, tk, math.hypot(th, tk)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()

@@ -34,9 +34,9 @@ class SineGaitReference(Component):
     Ports
     -----
     q_ref_hip, q_ref_knee : output [rad]
-        Reference angles at the end of the step.
+        Reference angles at the end of the step (group ``q_ref``).
     qd_ref_hip, qd_ref_knee : output [rad/s]
-        Reference velocities.
+        Reference velocities (group ``qd_ref``).
     stride_period : parameter [s]
         Gait cycle duration T.
     phase_offset : parameter [1]
@@ -46,10 +46,10 @@ class SineGaitReference(Component):
     """
 
     PORTS = (
-        out("q_ref_hip", "rad", 0.0, "reference hip angle"),
-        out("q_ref_knee", "rad", 0.0, "reference knee angle"),
-        out("qd_ref_hip", "rad/s", 0.0, "reference hip velocity"),
-        out("qd_ref_knee", "rad/s", 0.0, "reference knee velocity"),
+        out("q_ref_hip", "rad", 0.0, "reference hip angle", group="q_ref"),
+        out("q_ref_knee", "rad", 0.0, "reference knee angle", group="q_ref"),
+        out("qd_ref_hip", "rad/s", 0.0, "reference hip velocity", group="qd_ref"),
+        out("qd_ref_knee", "rad/s", 0.0, "reference knee velocity", group="qd_ref"),
         par("stride_period", "s", 1.885, "gait cycle duration T", min=0.1, max=20.0),
         par("phase_offset", "1", 0.0, "gait phase at t = 0", min=0.0, max=0.999),
         par("harmonics", "1", 6, "Fourier harmonics kept (1..6)", min=1, max=6, type=PortType.INTEGER),
@@ -75,16 +75,19 @@ class SineGaitReference(Component):
 
     def _write(self, t: float) -> None:
         wt = self._w * (t + self._t0)
-        y = self.y
-        for j, (a0, a, b) in enumerate(self._coef):
+        angles, rates = [], []
+        for a0, a, b in self._coef:  # hip, knee: the order of the groups q_ref and qd_ref
             q, qd = a0, 0.0
             for k in range(len(a)):
                 m = k + 1
                 c, s = math.cos(m * wt), math.sin(m * wt)
                 q += a[k] * c + b[k] * s
                 qd += m * self._w * (b[k] * c - a[k] * s)
-            y[j] = q
-            y[2 + j] = qd
+            angles.append(q)
+            rates.append(qd)
+        y, Y = self.y, self.Y
+        y[Y.q_ref] = angles
+        y[Y.qd_ref] = rates
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._write((t_ns + dt_ns) * 1e-9)

@@ -19,13 +19,13 @@ class CuffInteraction(Component):
     Ports
     -----
     F_cuff_thigh_x, F_cuff_thigh_y : input [N]
-        Force of the person on the thigh cuff, in H.
+        Force of the person on the thigh cuff, in H (group ``F_cuff_thigh``).
     F_cuff_calf_x, F_cuff_calf_y : input [N]
-        Force of the person on the calf cuff, in H.
+        Force of the person on the calf cuff, in H (group ``F_cuff_calf``).
     q_hip, q_knee : input [rad]
-        Robot joint angles.
+        Robot joint angles (group ``q``).
     tau_int_hip, tau_int_knee : output [N.m]
-        Joint interaction torque.
+        Joint interaction torque (group ``tau_int``).
     F_int_x, F_int_y : output [N]
         Ankle-equivalent interaction force in H.
     F_int : output [N]
@@ -36,14 +36,14 @@ class CuffInteraction(Component):
     """
 
     PORTS = (
-        inp("F_cuff_thigh_x", "N", 0.0, "thigh cuff force in H, x"),
-        inp("F_cuff_thigh_y", "N", 0.0, "thigh cuff force in H, y"),
-        inp("F_cuff_calf_x", "N", 0.0, "calf cuff force in H, x"),
-        inp("F_cuff_calf_y", "N", 0.0, "calf cuff force in H, y"),
-        inp("q_hip", "rad", 0.0, "robot hip angle"),
-        inp("q_knee", "rad", 0.0, "robot knee angle"),
-        out("tau_int_hip", "N.m", 0.0, "hip interaction torque"),
-        out("tau_int_knee", "N.m", 0.0, "knee interaction torque"),
+        inp("F_cuff_thigh_x", "N", 0.0, "thigh cuff force in H, x", group="F_cuff_thigh"),
+        inp("F_cuff_thigh_y", "N", 0.0, "thigh cuff force in H, y", group="F_cuff_thigh"),
+        inp("F_cuff_calf_x", "N", 0.0, "calf cuff force in H, x", group="F_cuff_calf"),
+        inp("F_cuff_calf_y", "N", 0.0, "calf cuff force in H, y", group="F_cuff_calf"),
+        inp("q_hip", "rad", 0.0, "robot hip angle", group="q"),
+        inp("q_knee", "rad", 0.0, "robot knee angle", group="q"),
+        out("tau_int_hip", "N.m", 0.0, "hip interaction torque", group="tau_int"),
+        out("tau_int_knee", "N.m", 0.0, "knee interaction torque", group="tau_int"),
         out("F_int_x", "N", 0.0, "ankle-equivalent interaction force x in H"),
         out("F_int_y", "N", 0.0, "ankle-equivalent interaction force y in H"),
         out("F_int", "N", 0.0, "magnitude of the ankle-equivalent interaction force"),
@@ -54,8 +54,8 @@ class CuffInteraction(Component):
         par("damping", "m", 0.02, "damped-least-squares lambda", min=0.0),
     )
     PERIOD_NS = 1_250_000
-    FEEDTHROUGH = {o: ("F_cuff_thigh_x", "F_cuff_thigh_y", "F_cuff_calf_x", "F_cuff_calf_y", "q_hip", "q_knee")
-                   for o in ("tau_int_hip", "tau_int_knee", "F_int_x", "F_int_y", "F_int")}
+    # F_int_x and F_int_y form no group: F_int is the name of the magnitude
+    FEEDTHROUGH = {o: ("F_cuff_thigh", "F_cuff_calf", "q") for o in ("tau_int", "F_int_x", "F_int_y", "F_int")}
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
@@ -64,12 +64,13 @@ class CuffInteraction(Component):
         self._compute()
 
     def _compute(self) -> None:
-        u, y = self.u, self.y
+        u, y, U, Y = self.u, self.y, self.U, self.Y
         # scalars in and out: building and unpacking small arrays cost more than the formula
-        y[0], y[1], fx, fy = interaction_from_cuff_forces(
-            self._geo, float(u[4]), float(u[5]), float(u[0]), float(u[1]), float(u[2]), float(u[3])
+        y[Y.tau_int_hip], y[Y.tau_int_knee], fx, fy = interaction_from_cuff_forces(
+            self._geo, float(u[U.q_hip]), float(u[U.q_knee]), float(u[U.F_cuff_thigh_x]), float(u[U.F_cuff_thigh_y]),
+            float(u[U.F_cuff_calf_x]), float(u[U.F_cuff_calf_y]),
         )
-        y[2], y[3], y[4] = fx, fy, math.hypot(fx, fy)
+        y[Y.F_int_x], y[Y.F_int_y], y[Y.F_int] = fx, fy, math.hypot(fx, fy)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()

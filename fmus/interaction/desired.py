@@ -23,20 +23,21 @@ class DesiredTrajectory(Component):
     Ports
     -----
     q_ref_hip, q_ref_knee : input [rad]
-        Reference trajectory q_r (DMP, eq. 1), at this component's rate.
+        Reference trajectory q_r (DMP, eq. 1), at this component's rate (group ``q_ref``).
     deformation_hip, deformation_knee : input [rad]
-        Deviation q_d - q_r of the desired-trajectory predictor (held between its updates).
+        Deviation q_d - q_r of the desired-trajectory predictor (held between its updates;
+        group ``deformation``).
     q_d_hip, q_d_knee : output [rad]
-        Desired trajectory q_d = q_r + deviation (direct feedthrough).
+        Desired trajectory q_d = q_r + deviation (direct feedthrough; group ``q_d``).
     """
 
     PORTS = (
-        inp("q_ref_hip", "rad", 0.0, "reference hip angle"),
-        inp("q_ref_knee", "rad", 0.0, "reference knee angle"),
-        inp("deformation_hip", "rad", 0.0, "predicted deviation q_d - q_r, hip"),
-        inp("deformation_knee", "rad", 0.0, "predicted deviation q_d - q_r, knee"),
-        out("q_d_hip", "rad", 0.0, "desired hip angle"),
-        out("q_d_knee", "rad", 0.0, "desired knee angle"),
+        inp("q_ref_hip", "rad", 0.0, "reference hip angle", group="q_ref"),
+        inp("q_ref_knee", "rad", 0.0, "reference knee angle", group="q_ref"),
+        inp("deformation_hip", "rad", 0.0, "predicted deviation q_d - q_r, hip", group="deformation"),
+        inp("deformation_knee", "rad", 0.0, "predicted deviation q_d - q_r, knee", group="deformation"),
+        out("q_d_hip", "rad", 0.0, "desired hip angle", group="q_d"),
+        out("q_d_knee", "rad", 0.0, "desired knee angle", group="q_d"),
     )
     PERIOD_NS = 1_250_000  # 800 Hz, the joint-control rate
     FEEDTHROUGH = {
@@ -49,9 +50,10 @@ class DesiredTrajectory(Component):
         self._write()
 
     def _write(self) -> None:
-        u, y = self.u, self.y
-        y[0] = u[0] + u[2]  # Zhou 2024, eq. 13: q_d = q_r + V(t) u (deviation form, ERRATA)
-        y[1] = u[1] + u[3]
+        u, y, U, Y = self.u, self.y, self.U, self.Y
+        # Zhou 2024, eq. 13: q_d = q_r + V(t) u (deviation form, ERRATA)
+        y[Y.q_d_hip] = u[U.q_ref_hip] + u[U.deformation_hip]
+        y[Y.q_d_knee] = u[U.q_ref_knee] + u[U.deformation_knee]
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._write()

@@ -32,11 +32,11 @@ class SwingForceGate(Component):
     Ports
     -----
     F_x, F_y : input [N]
-        Virtual interaction force at the ankle.
+        Virtual interaction force at the ankle (group ``F``).
     phase : input [rad]
         Gait phase of the reference (the DMP's phase state).
     F_gated_x, F_gated_y : output [N]
-        The force times the gate.
+        The force times the gate (group ``F_gated``).
     gate : output [1]
         g(s).
     swing_start, swing_end, swing_blend : parameter [1]
@@ -44,16 +44,16 @@ class SwingForceGate(Component):
     """
 
     PORTS = (
-        inp("F_x", "N", 0.0, "virtual interaction force x"),
-        inp("F_y", "N", 0.0, "virtual interaction force y"),
+        inp("F_x", "N", 0.0, "virtual interaction force x", group="F"),
+        inp("F_y", "N", 0.0, "virtual interaction force y", group="F"),
         inp("phase", "rad", 0.0, "gait phase of the reference"),
-        out("F_gated_x", "N", 0.0, "interaction force x in swing, 0 in stance"),
-        out("F_gated_y", "N", 0.0, "interaction force y in swing, 0 in stance"),
+        out("F_gated_x", "N", 0.0, "interaction force x in swing, 0 in stance", group="F_gated"),
+        out("F_gated_y", "N", 0.0, "interaction force y in swing, 0 in stance", group="F_gated"),
         out("gate", "1", 1.0, "swing gate"),
         *SWING_PORTS,
     )
     PERIOD_NS = 1_250_000
-    FEEDTHROUGH = {name: ("F_x", "F_y", "phase") for name in ("F_gated_x", "F_gated_y", "gate")}
+    FEEDTHROUGH = {"F_gated": ("F", "phase"), "gate": ("F", "phase")}
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
@@ -61,9 +61,9 @@ class SwingForceGate(Component):
         self._compute()
 
     def _compute(self) -> None:
-        u, y = self.u, self.y
-        g = swing_gate(u[2] / (2.0 * math.pi), *self._edges)
-        y[0], y[1], y[2] = g * u[0], g * u[1], g
+        u, y, U, Y = self.u, self.y, self.U, self.Y
+        g = swing_gate(u[U.phase] / (2.0 * math.pi), *self._edges)
+        y[Y.F_gated_x], y[Y.F_gated_y], y[Y.gate] = g * u[U.F_x], g * u[U.F_y], g
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()

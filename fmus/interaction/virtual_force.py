@@ -28,15 +28,16 @@ class VirtualInteractionForce(Component):
     Ports
     -----
     F_ext_x, F_ext_y : input [N]
-        Measured interaction force at the ankle in H (cuff sensors mapped to the ankle).
+        Measured interaction force at the ankle in H (cuff sensors mapped to the ankle;
+        group ``F_ext``).
     q_hip, q_knee : input [rad]
-        Joint angles.
+        Joint angles (group ``q``).
     qd_hip, qd_knee : input [rad/s]
-        Joint velocities.
+        Joint velocities (group ``qd``).
     qdd_hip, qdd_knee : input [rad/s2]
-        Joint accelerations.
+        Joint accelerations (group ``qdd``).
     F_int_x, F_int_y : output [N]
-        Virtual interaction force f_v.
+        Virtual interaction force f_v (group ``F_int``).
     assist_level : parameter [1]
         K_a in [0, 1] (0.2, Table I).
     human_thigh_length, human_shank_length : parameter [m]
@@ -48,16 +49,16 @@ class VirtualInteractionForce(Component):
     """
 
     PORTS = (
-        inp("F_ext_x", "N", 0.0, "measured interaction force at the ankle, x"),
-        inp("F_ext_y", "N", 0.0, "measured interaction force at the ankle, y"),
-        inp("q_hip", "rad", 0.0, "hip angle"),
-        inp("q_knee", "rad", 0.3, "knee angle"),
-        inp("qd_hip", "rad/s", 0.0, "hip velocity"),
-        inp("qd_knee", "rad/s", 0.0, "knee velocity"),
-        inp("qdd_hip", "rad/s2", 0.0, "hip acceleration"),
-        inp("qdd_knee", "rad/s2", 0.0, "knee acceleration"),
-        out("F_int_x", "N", 0.0, "virtual interaction force f_v, x"),
-        out("F_int_y", "N", 0.0, "virtual interaction force f_v, y"),
+        inp("F_ext_x", "N", 0.0, "measured interaction force at the ankle, x", group="F_ext"),
+        inp("F_ext_y", "N", 0.0, "measured interaction force at the ankle, y", group="F_ext"),
+        inp("q_hip", "rad", 0.0, "hip angle", group="q"),
+        inp("q_knee", "rad", 0.3, "knee angle", group="q"),
+        inp("qd_hip", "rad/s", 0.0, "hip velocity", group="qd"),
+        inp("qd_knee", "rad/s", 0.0, "knee velocity", group="qd"),
+        inp("qdd_hip", "rad/s2", 0.0, "hip acceleration", group="qdd"),
+        inp("qdd_knee", "rad/s2", 0.0, "knee acceleration", group="qdd"),
+        out("F_int_x", "N", 0.0, "virtual interaction force f_v, x", group="F_int"),
+        out("F_int_y", "N", 0.0, "virtual interaction force f_v, y", group="F_int"),
         par("assist_level", "1", 0.2, "assist level K_a", min=0.0, max=1.0),
         par("human_thigh_length", "m", 0.43, "subject thigh length", min=1e-3),
         par("human_shank_length", "m", 0.43, "subject shank length (knee to ankle)", min=1e-3),
@@ -69,10 +70,7 @@ class VirtualInteractionForce(Component):
         par("human_shank_inertia", "kg.m2", 0.055, "shank inertia about its COM", min=0.0),
     )
     PERIOD_NS = 1_250_000
-    FEEDTHROUGH = {
-        "F_int_x": ("F_ext_x", "F_ext_y", "q_hip", "q_knee", "qd_hip", "qd_knee", "qdd_hip", "qdd_knee"),
-        "F_int_y": ("F_ext_x", "F_ext_y", "q_hip", "q_knee", "qd_hip", "qd_knee", "qdd_hip", "qdd_knee"),
-    }
+    FEEDTHROUGH = {"F_int": ("F_ext", "q", "qd", "qdd")}
     CAN_SAVE_STATE = True
 
     def _initialize(self, start_ns: int) -> None:
@@ -90,18 +88,19 @@ class VirtualInteractionForce(Component):
         self._compute()
 
     def _compute(self) -> None:
-        u, m = self.u, self._model
-        f = np.array([u[0], u[1]], dtype=float)
-        q = np.array([u[2], u[3]], dtype=float)
-        qd = np.array([u[4], u[5]], dtype=float)
-        qdd = np.array([u[6], u[7]], dtype=float)
+        u, U, m = self.u, self.U, self._model
+        f = np.array(u[U.F_ext], dtype=float)
+        q = np.array(u[U.q], dtype=float)
+        qd = np.array(u[U.qd], dtype=float)
+        qdd = np.array(u[U.qdd], dtype=float)
         j = m.jacobian(q)
         if abs(np.linalg.det(j)) < 1e-9:
             fv = f  # straight knee: J^-T undefined; pass the measured force through
         else:
             tau_a = assist_torque(self._ka, m.mass_matrix(q), m.coriolis_matrix(q, qd), m.gravity_torque(q), qd, qdd)
             fv = virtual_interaction_force(f, j, tau_a)  # Yang 2024, eqs 1-2
-        self.y[0], self.y[1] = float(fv[0]), float(fv[1])
+        y, Y = self.y, self.Y
+        y[Y.F_int_x], y[Y.F_int_y] = float(fv[0]), float(fv[1])
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._compute()
