@@ -14,7 +14,20 @@ _spec.loader.exec_module(port_literals)
 
 FMUS = port_literals.ROOT / "fmus"
 #: shells already converted to the port maps: they must stay at zero
-CONVERTED = ("examples.py",)
+CONVERTED = (
+    "examples.py",
+    "interaction/__init__.py",
+    "interaction/admittance.py",
+    "interaction/base.py",
+    "interaction/desired.py",
+    "interaction/gate.py",
+    "interaction/htda.py",
+    "interaction/tda.py",
+    "interaction/virtual_force.py",
+    "probes.py",
+    "references.py",
+    "sensing.py",
+)
 
 
 def test_the_finder_sees_literals_and_aliases(tmp_path):
