@@ -65,10 +65,12 @@ _SAMPLES_PER_UPDATE = par(
 
 
 class _DeviationComponent(Component):
-    """Shared shell: 2 channels, reads (interaction, reference, reference_rate), writes (desired, desired_rate, deformation).
+    """Shared shell of both interfaces: 2 channels, reference plus the core's deviation.
 
-    The groups are those of ``_JOINT_IO`` and ``_TASK_IO``; the core returns the
-    deviation and its rate, the shell adds the reference.
+    Reads the groups interaction, reference and reference_rate and writes
+    desired, desired_rate and deformation (those of ``_JOINT_IO`` and
+    ``_TASK_IO``); the core returns the deviation and its rate, the shell adds
+    the reference.
     """
 
     PERIOD_NS = INTERACTION_PERIOD_NS
