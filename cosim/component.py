@@ -377,8 +377,11 @@ class Component:
         self.period_ns = int(period_ns if period_ns is not None else self.PERIOD_NS)
         if self.period_ns <= 0:
             raise ParameterError(f"component {self.name}: period {self.period_ns} ns must be positive")
-        own = self.__dict__
-        if any(k in own for k in _DECLARATION):  # declared per instance (an imported FMU)
+        # Declared per instance (an imported FMU)? Compared by identity, not through self.__dict__:
+        # reading an instance's __dict__ in CPython 3.11 gives up its inline attribute values, and
+        # every later attribute read on it (each step's self.u, self.p, ...) takes the slow path.
+        cls = type(self)
+        if any(getattr(self, k) is not getattr(cls, k) for k in _DECLARATION):
             spec = ComponentSpec.from_declaration(
                 f"component {self.name}",
                 self.PORTS,

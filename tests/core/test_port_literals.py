@@ -20,6 +20,17 @@ CONVERTED = (
     "assistance/tracking.py",
     "assistance/supervisor.py",
     "assistance/tdmaccs.py",
+    "interaction/__init__.py",
+    "interaction/admittance.py",
+    "interaction/base.py",
+    "interaction/desired.py",
+    "interaction/gate.py",
+    "interaction/htda.py",
+    "interaction/tda.py",
+    "interaction/virtual_force.py",
+    "probes.py",
+    "references.py",
+    "sensing.py",
 )
 
 
