@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from cosim.component import Component
+from cosim.errors import ComponentError
 
 from ..robots import load_robot
 from .model import LegPlant
@@ -12,6 +13,14 @@ from .params import ContactParameters, HumanSegments, LegPlantConfig, Obstacle
 from .ports import _doc, _plant_ports
 
 __all__ = ["LLRR2Plant", "LLRR2HumanPlant", "WLLRR4Plant", "WLLRR4HumanPlant"]
+
+#: the human plants' outputs per leg (side suffix appended), in the order :meth:`_write_outputs` unpacks them
+_HUMAN_OUTPUTS = (
+    "F_cuff_thigh_S_t", "F_cuff_thigh_S_n", "F_cuff_thigh_x", "F_cuff_thigh_y",
+    "F_cuff_calf_S_t", "F_cuff_calf_S_n", "F_cuff_calf_x", "F_cuff_calf_y",
+    "q_human_hip", "q_human_knee", "qd_human_hip", "qd_human_knee",
+    "grf_x", "grf_y", "obstacle_fx", "obstacle_fy", "clearance",
+)
 
 class _LegPlantComponent(Component):
     """Shared shell of the plant components (see the subclasses)."""
@@ -57,28 +66,47 @@ class _LegPlantComponent(Component):
         self.plant = plant = LegPlant(self._config())
         self._start_ns = start_ns
         names = [j.name for j in plant.config.robot.joints]
-        ii = self.input_index
-        self._tau_idx = [ii[f"tau_{nm}"] for nm in names]
-        self._tau_h_idx = [ii[f"tau_human_{nm}"] for nm in names] if self.HUMAN else []
+        self._tau_in = self._torque_groups("tau", names)
+        self._tau_h_in = self._torque_groups("tau_human", names) if self.HUMAN else (None, None)
         oi = self.output_index
+        # outputs: every position resolved by name, per joint and per leg
         self._y_joint = [(oi[f"q_{nm}"], oi[f"qd_{nm}"], oi[f"qdd_{nm}"], oi[f"tau_applied_{nm}"]) for nm in names]
         self._y_leg = [
             (leg.hip, leg.knee, leg.origin[0], leg.origin[1], *leg.knee_offset, *leg.ankle, *leg.thigh_axis,
-             *leg.calf_axis, oi[f"ankle_x{s}"])
+             *leg.calf_axis, oi[f"ankle_x{s}"], oi[f"ankle_y{s}"], oi[f"ankle_vx{s}"], oi[f"ankle_vy{s}"])
             for leg, s in zip(plant.legs, self.SIDES)
         ]
         if self.HUMAN:
-            self._y_human = [oi[f"F_cuff_thigh_S_t{s}"] for s in self.SIDES]
-            self._y_hq = [oi[f"q_human_hip{s}"] for s in self.SIDES]
-            self._y_contact = [oi[f"grf_x{s}"] for s in self.SIDES]
+            self._y_human = [
+                tuple(oi[f"{name}{s}"] for name in _HUMAN_OUTPUTS) + (plant.n + 2 * k,)
+                for k, s in enumerate(self.SIDES)
+            ]
         self._read_inputs()
         self._write_outputs()
 
+    def _torque_groups(self, group: str, joints: list[str]) -> tuple[slice, slice | None]:
+        """Where the input groups ``<group><side>`` sit in ``u``: one slice per side, None for a missing second side.
+
+        Joined in side order, their members must be ``<group>_<joint>`` in the
+        URDF's joint order, the order :meth:`LegPlant.set_torques` takes.
+        """
+        groups = [f"{group}{s}" for s in self.SIDES]
+        members = [m for g in groups for m in self.spec.groups[g]]
+        if members != [f"{group}_{j}" for j in joints] or len(groups) > 2:
+            raise ComponentError(
+                f"component {self.name}: inputs {', '.join(members)} do not follow the joints of "
+                f"{self.ROBOT}.urdf ({', '.join(joints)}) on one or two sides"
+            )
+        first, *second = (getattr(self.U, g) for g in groups)
+        return first, (second[0] if second else None)
+
     def _read_inputs(self) -> None:
         u = self.u
-        tau = [u[k] for k in self._tau_idx]
+        t1, t2 = self._tau_in
+        tau = u[t1] if t2 is None else u[t1] + u[t2]
         if self.HUMAN:
-            self.plant.set_torques(tau, [u[k] for k in self._tau_h_idx])
+            h1, h2 = self._tau_h_in
+            self.plant.set_torques(tau, u[h1] if h2 is None else u[h1] + u[h2])
         else:
             self.plant.set_torques(tau)
 
@@ -99,7 +127,7 @@ class _LegPlantComponent(Component):
             y[iqdd] = s * a[i]
             y[it] = tau[i]
         cos, sin = math.cos, math.sin
-        for k, (ih, ik, ox, oy, kx0, ky0, ax0, ay0, ttx, tty, ctx, cty, j) in enumerate(self._y_leg):
+        for k, (ih, ik, ox, oy, kx0, ky0, ax0, ay0, ttx, tty, ctx, cty, iax, iay, iavx, iavy) in enumerate(self._y_leg):
             # Exudyn coordinates are the absolute link rotations about +z (thigh) and relative (calf)
             a1, w1 = x[ih], v[ih]
             a2, w2 = a1 + x[ik], w1 + v[ik]
@@ -109,23 +137,31 @@ class _LegPlantComponent(Component):
                 c1, s1, c2, s2 = cos(a1), sin(a1), cos(a2), sin(a2)
             kx, ky = c1 * kx0 - s1 * ky0, s1 * kx0 + c1 * ky0
             dx, dy = c2 * ax0 - s2 * ay0, s2 * ax0 + c2 * ay0
-            y[j] = ox + kx + dx
-            y[j + 1] = oy + ky + dy
-            y[j + 2] = -w1 * ky - w2 * dy
-            y[j + 3] = w1 * kx + w2 * dx
+            y[iax] = ox + kx + dx
+            y[iay] = oy + ky + dy
+            y[iavx] = -w1 * ky - w2 * dy
+            y[iavy] = w1 * kx + w2 * dx
             if not rows:
                 continue
+            (its, itn, itx, ity, ics, icn, icx, icy, iqh, iqk, iwh, iwk, igx, igy, iox, ioy, icl,
+             m) = self._y_human[k]
             # sensor frames: t along the link (distal), n = t turned +90 deg
-            j = self._y_human[k]
             tx, ty = c1 * ttx - s1 * tty, s1 * ttx + c1 * tty
-            y[j], y[j + 1], y[j + 2], y[j + 3] = ftx * tx + fty * ty, -ftx * ty + fty * tx, ftx, fty
+            y[its] = ftx * tx + fty * ty
+            y[itn] = -ftx * ty + fty * tx
+            y[itx] = ftx
+            y[ity] = fty
             tx, ty = c2 * ctx - s2 * cty, s2 * ctx + c2 * cty
-            y[j + 4], y[j + 5], y[j + 6], y[j + 7] = fcx * tx + fcy * ty, -fcx * ty + fcy * tx, fcx, fcy
-            j, m = self._y_hq[k], plant.n + 2 * k
-            y[j], y[j + 1] = x[m], -x[m + 1]
-            y[j + 2], y[j + 3] = v[m], -v[m + 1]
-            j = self._y_contact[k]
-            y[j], y[j + 1], y[j + 2], y[j + 3], y[j + 4] = contact
+            y[ics] = fcx * tx + fcy * ty
+            y[icn] = -fcx * ty + fcy * tx
+            y[icx] = fcx
+            y[icy] = fcy
+            # the human tree's coordinates (after the robot's): thigh absolute, knee relative with Exudyn's sign
+            y[iqh] = x[m]
+            y[iqk] = -x[m + 1]
+            y[iwh] = v[m]
+            y[iwk] = -v[m + 1]
+            y[igx], y[igy], y[iox], y[ioy], y[icl] = contact
 
     def _terminate(self) -> None:
         plant = getattr(self, "plant", None)

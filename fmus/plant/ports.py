@@ -1,4 +1,13 @@
-"""The plant components' ports and their documentation, declared from the robot's URDF."""
+"""The plant components' ports and their documentation, declared from the robot's URDF.
+
+Port groups, per side suffix ``s`` (``""``, ``_l``, ``_r``): inputs ``tau{s}``
+(``tau_hip{s}``, ``tau_knee{s}``) and ``tau_human{s}``; outputs ``ankle{s}``
+(``ankle_x{s}`` .. ``ankle_vy{s}``), ``F_cuff_thigh{s}``, ``F_cuff_calf{s}``,
+``q_human{s}``, ``qd_human{s}``, ``grf{s}`` and ``obstacle_f{s}``. The robot's
+joint outputs are declared joint by joint (``q_hip``, ``qd_hip``, ``qdd_hip``,
+``tau_applied_hip``, then the knee), so ``q``, ``qd``, ... are not contiguous
+and are no groups: the component resolves them by name.
+"""
 
 from __future__ import annotations
 
@@ -17,10 +26,12 @@ def _plant_ports(robot_name: str, sides: tuple[str, ...], human: bool) -> tuple:
     ports = []
     for sfx in sides:
         for j in ("hip", "knee"):
-            ports.append(inp(f"tau_{j}{sfx}", "N.m", 0.0, f"motor torque command, {j}{sfx} (saturated at the effort limit)"))
+            ports.append(inp(f"tau_{j}{sfx}", "N.m", 0.0, f"motor torque command, {j}{sfx} (saturated at the effort limit)",
+                             group=f"tau{sfx}"))
         if human:
             for j in ("hip", "knee"):
-                ports.append(inp(f"tau_human_{j}{sfx}", "N.m", 0.0, f"human muscle torque on the human {j}{sfx}"))
+                ports.append(inp(f"tau_human_{j}{sfx}", "N.m", 0.0, f"human muscle torque on the human {j}{sfx}",
+                                 group=f"tau_human{sfx}"))
     for sfx in sides:
         for j in ("hip", "knee"):
             ports += [
@@ -29,29 +40,34 @@ def _plant_ports(robot_name: str, sides: tuple[str, ...], human: bool) -> tuple:
                 out(f"qdd_{j}{sfx}", "rad/s2", 0.0, f"robot {j}{sfx} acceleration (end of step)"),
                 out(f"tau_applied_{j}{sfx}", "N.m", 0.0, f"motor torque applied over the last step, {j}{sfx}"),
             ]
+        ankle = f"ankle{sfx}"
         ports += [
-            out(f"ankle_x{sfx}", "m", 0.0, "robot ankle x in the hip frame H"),
-            out(f"ankle_y{sfx}", "m", 0.0, "robot ankle y in H"),
-            out(f"ankle_vx{sfx}", "m/s", 0.0, "robot ankle velocity x in H"),
-            out(f"ankle_vy{sfx}", "m/s", 0.0, "robot ankle velocity y in H"),
+            out(f"ankle_x{sfx}", "m", 0.0, "robot ankle x in the hip frame H", group=ankle),
+            out(f"ankle_y{sfx}", "m", 0.0, "robot ankle y in H", group=ankle),
+            out(f"ankle_vx{sfx}", "m/s", 0.0, "robot ankle velocity x in H", group=ankle),
+            out(f"ankle_vy{sfx}", "m/s", 0.0, "robot ankle velocity y in H", group=ankle),
         ]
         if human:
             for c in ("thigh", "calf"):
+                cuff = f"F_cuff_{c}{sfx}"
                 ports += [
-                    out(f"F_cuff_{c}_S_t{sfx}", "N", 0.0, f"{c} cuff force on the robot, sensor frame, along the link"),
-                    out(f"F_cuff_{c}_S_n{sfx}", "N", 0.0, f"{c} cuff force on the robot, sensor frame, normal"),
-                    out(f"F_cuff_{c}_x{sfx}", "N", 0.0, f"{c} cuff force on the robot, x in H"),
-                    out(f"F_cuff_{c}_y{sfx}", "N", 0.0, f"{c} cuff force on the robot, y in H"),
+                    out(f"F_cuff_{c}_S_t{sfx}", "N", 0.0, f"{c} cuff force on the robot, sensor frame, along the link",
+                        group=cuff),
+                    out(f"F_cuff_{c}_S_n{sfx}", "N", 0.0, f"{c} cuff force on the robot, sensor frame, normal",
+                        group=cuff),
+                    out(f"F_cuff_{c}_x{sfx}", "N", 0.0, f"{c} cuff force on the robot, x in H", group=cuff),
+                    out(f"F_cuff_{c}_y{sfx}", "N", 0.0, f"{c} cuff force on the robot, y in H", group=cuff),
                 ]
+            q_h, qd_h, grf, obst = f"q_human{sfx}", f"qd_human{sfx}", f"grf{sfx}", f"obstacle_f{sfx}"
             ports += [
-                out(f"q_human_hip{sfx}", "rad", 0.0, "human thigh angle (hip), conventions' signs"),
-                out(f"q_human_knee{sfx}", "rad", 0.0, "human knee angle"),
-                out(f"qd_human_hip{sfx}", "rad/s", 0.0, "human hip velocity"),
-                out(f"qd_human_knee{sfx}", "rad/s", 0.0, "human knee velocity"),
-                out(f"grf_x{sfx}", "N", 0.0, "ground reaction force on the foot, x in H"),
-                out(f"grf_y{sfx}", "N", 0.0, "ground reaction force on the foot, y in H"),
-                out(f"obstacle_fx{sfx}", "N", 0.0, "obstacle contact force on the foot, x in H"),
-                out(f"obstacle_fy{sfx}", "N", 0.0, "obstacle contact force on the foot, y in H"),
+                out(f"q_human_hip{sfx}", "rad", 0.0, "human thigh angle (hip), conventions' signs", group=q_h),
+                out(f"q_human_knee{sfx}", "rad", 0.0, "human knee angle", group=q_h),
+                out(f"qd_human_hip{sfx}", "rad/s", 0.0, "human hip velocity", group=qd_h),
+                out(f"qd_human_knee{sfx}", "rad/s", 0.0, "human knee velocity", group=qd_h),
+                out(f"grf_x{sfx}", "N", 0.0, "ground reaction force on the foot, x in H", group=grf),
+                out(f"grf_y{sfx}", "N", 0.0, "ground reaction force on the foot, y in H", group=grf),
+                out(f"obstacle_fx{sfx}", "N", 0.0, "obstacle contact force on the foot, x in H", group=obst),
+                out(f"obstacle_fy{sfx}", "N", 0.0, "obstacle contact force on the foot, y in H", group=obst),
                 out(f"clearance{sfx}", "m", 0.0, "foot height above the nearest obstacle's top (or the ground)"),
             ]
     ports += [
@@ -119,6 +135,11 @@ _PORTS_DOC = """
     state at the end of the step; ``tau_applied_*`` is the saturated torque
     that was held over the step just taken. After ``initialize`` the outputs
     are those of the initial state (``qdd`` with the start inputs).
+
+    The robot's joint outputs are declared joint by joint (``q_hip``,
+    ``qd_hip``, ``qdd_hip``, ``tau_applied_hip``, then the knee) and form no
+    groups. Port groups, per side: the inputs ``tau{s}`` and the outputs
+    ``ankle{s}``{hgroups}.
 
     Ports
     -----
@@ -190,9 +211,15 @@ _HUMAN_PAR = """
         i = 1, 2, 3; height 0 = no obstacle."""
 
 
+_HUMAN_GROUPS = """; with the human also the input group ``tau_human{s}``
+    and the output groups ``F_cuff_thigh{s}``, ``F_cuff_calf{s}``,
+    ``q_human{s}``, ``qd_human{s}``, ``grf{s}`` and ``obstacle_f{s}``"""
+
+
 def _doc(summary: str, sides: str, human: bool) -> str:
     return summary + _PORTS_DOC.format(
         s=sides,
+        hgroups=_HUMAN_GROUPS.format(s=sides) if human else "",
         hin=_HUMAN_IN.format(s=sides) if human else "",
         hout=_HUMAN_OUT.format(s=sides) if human else "",
         hpar=_HUMAN_PAR.format(s=sides) if human else "",

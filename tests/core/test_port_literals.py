@@ -14,7 +14,14 @@ _spec.loader.exec_module(port_literals)
 
 FMUS = port_literals.ROOT / "fmus"
 #: shells already converted to the port maps: they must stay at zero
-CONVERTED = ("examples.py",)
+CONVERTED = (
+    "examples.py",
+    "plant/components.py",
+    "plant/ports.py",
+    "plant/model.py",
+    "plant/params.py",
+    "plant/__init__.py",
+)
 
 
 def test_the_finder_sees_literals_and_aliases(tmp_path):
