@@ -30,7 +30,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from cosim.component import Component
-from cosim.errors import ParameterError
+from cosim.errors import ComponentError, ParameterError
 from cosim.ports import PortType, inp, out, par
 from human_models.errors import HumanModelError
 from human_models.impairments import HEALTHY, Impairments, muscles_from_mask
@@ -95,29 +95,31 @@ def _control_ports():
 
 
 def _leg_outputs(sfx: str):
+    """One leg's outputs, in the groups ``tau``, ``a``, ``F``, ``q_int``, ``qd_int`` and ``int`` (each + ``sfx``)."""
     ports = [
-        out(f"tau_hip{sfx}", "N.m", 0.0, "muscle and passive hip torque (flexion positive)"),
-        out(f"tau_knee{sfx}", "N.m", 0.0, "muscle and passive knee torque (flexion positive)"),
+        out(f"tau_hip{sfx}", "N.m", 0.0, "muscle and passive hip torque (flexion positive)", group=f"tau{sfx}"),
+        out(f"tau_knee{sfx}", "N.m", 0.0, "muscle and passive knee torque (flexion positive)", group=f"tau{sfx}"),
     ]
-    ports += [out(f"a_{m}{sfx}", "1", 0.01, f"activation of {m}") for m in MUSCLE_NAMES]
-    ports += [out(f"F_{m}{sfx}", "N", 0.0, f"tendon force of {m}") for m in MUSCLE_NAMES]
+    ports += [out(f"a_{m}{sfx}", "1", 0.01, f"activation of {m}", group=f"a{sfx}") for m in MUSCLE_NAMES]
+    ports += [out(f"F_{m}{sfx}", "N", 0.0, f"tendon force of {m}", group=f"F{sfx}") for m in MUSCLE_NAMES]
     ports += [
-        out(f"q_int_hip{sfx}", "rad", 0.0, "intended hip angle"),
-        out(f"q_int_knee{sfx}", "rad", 0.0, "intended knee angle"),
-        out(f"qd_int_hip{sfx}", "rad/s", 0.0, "intended hip velocity"),
-        out(f"qd_int_knee{sfx}", "rad/s", 0.0, "intended knee velocity"),
-        out(f"int_x{sfx}", "m", 0.0, "intended ankle x in the hip frame"),
-        out(f"int_y{sfx}", "m", 0.0, "intended ankle y in the hip frame"),
+        out(f"q_int_hip{sfx}", "rad", 0.0, "intended hip angle", group=f"q_int{sfx}"),
+        out(f"q_int_knee{sfx}", "rad", 0.0, "intended knee angle", group=f"q_int{sfx}"),
+        out(f"qd_int_hip{sfx}", "rad/s", 0.0, "intended hip velocity", group=f"qd_int{sfx}"),
+        out(f"qd_int_knee{sfx}", "rad/s", 0.0, "intended knee velocity", group=f"qd_int{sfx}"),
+        out(f"int_x{sfx}", "m", 0.0, "intended ankle x in the hip frame", group=f"int{sfx}"),
+        out(f"int_y{sfx}", "m", 0.0, "intended ankle y in the hip frame", group=f"int{sfx}"),
     ]
     return tuple(ports)
 
 
 def _leg_inputs(sfx: str):
+    """One leg's inputs, in the groups ``q`` and ``qd`` (each + ``sfx``)."""
     return (
-        inp(f"q_hip{sfx}", "rad", 0.0, "human hip angle from the plant"),
-        inp(f"q_knee{sfx}", "rad", 0.0, "human knee angle from the plant"),
-        inp(f"qd_hip{sfx}", "rad/s", 0.0, "human hip velocity from the plant"),
-        inp(f"qd_knee{sfx}", "rad/s", 0.0, "human knee velocity from the plant"),
+        inp(f"q_hip{sfx}", "rad", 0.0, "human hip angle from the plant", group=f"q{sfx}"),
+        inp(f"q_knee{sfx}", "rad", 0.0, "human knee angle from the plant", group=f"q{sfx}"),
+        inp(f"qd_hip{sfx}", "rad/s", 0.0, "human hip velocity from the plant", group=f"qd{sfx}"),
+        inp(f"qd_knee{sfx}", "rad/s", 0.0, "human knee velocity from the plant", group=f"qd{sfx}"),
     )
 
 
@@ -169,19 +171,36 @@ def _build_leg(component: Component, p, dt: float, impairments: Impairments, pha
     )
 
 
-def _write_leg(y: list, base: int, leg: HumanLegModel) -> None:
-    y[base] = leg.tau_hip
-    y[base + 1] = leg.tau_knee
-    n = leg.n
-    y[base + 2 : base + 2 + n] = leg.activations
-    y[base + 2 + n : base + 2 + 2 * n] = leg.forces
+def _leg_outputs_at(component: Component, sfx: str, leg: HumanLegModel) -> tuple:
+    """Where one leg's outputs (:func:`_leg_outputs` with ``sfx``) sit in ``y``, by name, for :func:`_write_leg`.
+
+    Raises
+    ------
+    ComponentError
+        If the leg has another number of muscles than the ``a`` and ``F`` groups.
+    """
+    Y, groups = component.Y, component.spec.groups
+    for g in (f"a{sfx}", f"F{sfx}"):
+        if len(groups[g]) != leg.n:  # a slice assignment of another length would resize y
+            raise ComponentError(f"component {component.name}: output group {g} has {len(groups[g])} members, "
+                                 f"the leg model {leg.n} muscles")
+    names = ("tau_hip", "tau_knee", "a", "F", "q_int_hip", "q_int_knee", "qd_int_hip", "qd_int_knee", "int_x", "int_y")
+    return tuple(getattr(Y, name + sfx) for name in names)
+
+
+def _write_leg(y: list, at: tuple, leg: HumanLegModel) -> None:
+    """Write one leg's outputs into ``y`` at the positions ``at`` from :func:`_leg_outputs_at`."""
+    tau_hip, tau_knee, a, f, q_hip, q_knee, qd_hip, qd_knee, int_x, int_y = at
+    y[tau_hip] = leg.tau_hip
+    y[tau_knee] = leg.tau_knee
+    y[a] = leg.activations  # a group: exactly leg.n values (checked at initialize)
+    y[f] = leg.forces
     qi = leg.intended
-    k = base + 2 + 2 * n
-    y[k] = qi[0]
-    y[k + 1] = qi[1]
-    y[k + 2] = qi[2]
-    y[k + 3] = qi[3]
-    y[k + 4], y[k + 5] = leg.ankle_intended
+    y[q_hip] = qi[0]
+    y[q_knee] = qi[1]
+    y[qd_hip] = qi[2]
+    y[qd_knee] = qi[3]
+    y[int_x], y[int_y] = leg.ankle_intended
 
 
 
@@ -191,21 +210,21 @@ class HumanLeg(Component):
     Ports
     -----
     q_hip, q_knee : input [rad]
-        Human joint angles from the plant.
+        Human joint angles from the plant (group ``q``).
     qd_hip, qd_knee : input [rad/s]
-        Human joint velocities from the plant.
+        Human joint velocities from the plant (group ``qd``).
     tau_hip, tau_knee : output [N.m]
-        Muscle plus passive joint torques, flexion positive (to the plant's tau_human_*).
+        Muscle plus passive joint torques, flexion positive (to the plant's tau_human_*; group ``tau``).
     a_HFL, a_GLU, a_HAM, a_RF, a_VAS, a_BFSH, a_GAS : output [1]
-        Muscle activations.
+        Muscle activations (group ``a``).
     F_HFL, F_GLU, F_HAM, F_RF, F_VAS, F_BFSH, F_GAS : output [N]
-        Tendon forces.
+        Tendon forces (group ``F``).
     q_int_hip, q_int_knee : output [rad]
-        Intended joint angles.
+        Intended joint angles (group ``q_int``).
     qd_int_hip, qd_int_knee : output [rad/s]
-        Intended joint velocities.
+        Intended joint velocities (group ``qd_int``).
     int_x, int_y : output [m]
-        Intended ankle position in the hip frame.
+        Intended ankle position in the hip frame (group ``int``).
     height : parameter [m]
     mass : parameter [kg]
     subject : parameter [1]
@@ -247,14 +266,16 @@ class HumanLeg(Component):
             self.core = _build_leg(self, p, self.period_ns * 1e-9, imp, p["phase_offset"], int(p["seed"]))
         except HumanModelError as exc:
             raise ParameterError(f"component {self.name}: {exc}") from exc
-        self.core.reset(start_ns * 1e-9, *self.u)
-        _write_leg(self.y, 0, self.core)
+        u, U = self.u, self.U
+        self.core.reset(start_ns * 1e-9, u[U.q_hip], u[U.q_knee], u[U.qd_hip], u[U.qd_knee])
+        self._y_at = _leg_outputs_at(self, "", self.core)
+        _write_leg(self.y, self._y_at, self.core)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        u = self.u
-        core = self.core
-        core.step(u[0], u[1], u[2], u[3])
-        _write_leg(self.y, 0, core)
+        u, U, core = self.u, self.U, self.core
+        # one index per input: cheaper than unpacking the groups' slices (new lists)
+        core.step(u[U.q_hip], u[U.q_knee], u[U.qd_hip], u[U.qd_knee])
+        _write_leg(self.y, self._y_at, core)
 
     def _get_state(self):
         return self.core.get_state()
@@ -270,6 +291,7 @@ class TwoLegHuman(Component):
     With ``subject`` >= 0 the preset's hemiplegic leg gets its impairments;
     with a custom subject the impairment parameters go to ``impaired_side``
     (-1 none, 0 left, 1 right, 2 both). Seeds: ``seed`` (left), ``seed + 1`` (right).
+    The port groups are those of :class:`HumanLeg` with the suffix (``q_l``, ``tau_r``, ...).
 
     Ports
     -----
@@ -328,19 +350,20 @@ class TwoLegHuman(Component):
         except HumanModelError as exc:
             raise ParameterError(f"component {self.name}: {exc}") from exc
         self.left, self.right = legs
-        u = self.u
-        self.left.reset(start_ns * 1e-9, u[0], u[1], u[2], u[3])
-        self.right.reset(start_ns * 1e-9, u[4], u[5], u[6], u[7])
-        self._half = len(self.y) // 2
-        _write_leg(self.y, 0, self.left)
-        _write_leg(self.y, self._half, self.right)
+        u, U, t0 = self.u, self.U, start_ns * 1e-9
+        self.left.reset(t0, u[U.q_hip_l], u[U.q_knee_l], u[U.qd_hip_l], u[U.qd_knee_l])
+        self.right.reset(t0, u[U.q_hip_r], u[U.q_knee_r], u[U.qd_hip_r], u[U.qd_knee_r])
+        self._y_at_l = _leg_outputs_at(self, "_l", self.left)
+        self._y_at_r = _leg_outputs_at(self, "_r", self.right)
+        _write_leg(self.y, self._y_at_l, self.left)
+        _write_leg(self.y, self._y_at_r, self.right)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
-        u = self.u
-        self.left.step(u[0], u[1], u[2], u[3])
-        self.right.step(u[4], u[5], u[6], u[7])
-        _write_leg(self.y, 0, self.left)
-        _write_leg(self.y, self._half, self.right)
+        u, y, U = self.u, self.y, self.U
+        self.left.step(u[U.q_hip_l], u[U.q_knee_l], u[U.qd_hip_l], u[U.qd_knee_l])
+        self.right.step(u[U.q_hip_r], u[U.q_knee_r], u[U.qd_hip_r], u[U.qd_knee_r])
+        _write_leg(y, self._y_at_l, self.left)
+        _write_leg(y, self._y_at_r, self.right)
 
     def _get_state(self):
         return self.left.get_state(), self.right.get_state()
@@ -356,13 +379,13 @@ class GaitIntention(Component):
     Ports
     -----
     q_int_hip, q_int_knee : output [rad]
-        Intended joint angles.
+        Intended joint angles (group ``q_int``).
     qd_int_hip, qd_int_knee : output [rad/s]
-        Intended joint velocities.
+        Intended joint velocities (group ``qd_int``).
     qdd_int_hip, qdd_int_knee : output [rad/s2]
-        Intended joint accelerations.
+        Intended joint accelerations (group ``qdd_int``).
     int_x, int_y : output [m]
-        Intended ankle position in the hip frame.
+        Intended ankle position in the hip frame (group ``int``).
     height [m], mass [kg], subject [1] : parameter
         Body (segment lengths from Winter's tables).
     phase_offset : parameter [1]
@@ -374,14 +397,14 @@ class GaitIntention(Component):
     """
 
     PORTS = (
-        out("q_int_hip", "rad", 0.0, "intended hip angle"),
-        out("q_int_knee", "rad", 0.0, "intended knee angle"),
-        out("qd_int_hip", "rad/s", 0.0, "intended hip velocity"),
-        out("qd_int_knee", "rad/s", 0.0, "intended knee velocity"),
-        out("qdd_int_hip", "rad/s2", 0.0, "intended hip acceleration"),
-        out("qdd_int_knee", "rad/s2", 0.0, "intended knee acceleration"),
-        out("int_x", "m", 0.0, "intended ankle x in the hip frame"),
-        out("int_y", "m", 0.0, "intended ankle y in the hip frame"),
+        out("q_int_hip", "rad", 0.0, "intended hip angle", group="q_int"),
+        out("q_int_knee", "rad", 0.0, "intended knee angle", group="q_int"),
+        out("qd_int_hip", "rad/s", 0.0, "intended hip velocity", group="qd_int"),
+        out("qd_int_knee", "rad/s", 0.0, "intended knee velocity", group="qd_int"),
+        out("qdd_int_hip", "rad/s2", 0.0, "intended hip acceleration", group="qdd_int"),
+        out("qdd_int_knee", "rad/s2", 0.0, "intended knee acceleration", group="qdd_int"),
+        out("int_x", "m", 0.0, "intended ankle x in the hip frame", group="int"),
+        out("int_y", "m", 0.0, "intended ankle y in the hip frame", group="int"),
     ) + _body_ports() + (par("phase_offset", "1", 0.0, "gait phase at walk_start", min=0.0, max=0.999),) + _intention_ports()
     PERIOD_NS = 1_250_000
     FEEDTHROUGH = {}
@@ -400,13 +423,22 @@ class GaitIntention(Component):
             self.core = Intention(ip)
         except HumanModelError as exc:
             raise ParameterError(f"component {self.name}: {exc}") from exc
+        Y = self.Y
+        self._y_at = (Y.q_int_hip, Y.q_int_knee, Y.qd_int_hip, Y.qd_int_knee, Y.qdd_int_hip, Y.qdd_int_knee,
+                      Y.int_x, Y.int_y)
         self._write(start_ns * 1e-9)
 
     def _write(self, t: float) -> None:
-        q = self.core.evaluate(t)
-        y = self.y
-        y[0:6] = q
-        y[6], y[7] = self.core.ankle(q[0], q[1])
+        core, y = self.core, self.y
+        q_hip, q_knee, qd_hip, qd_knee, qdd_hip, qdd_knee = core.evaluate(t)
+        iq_hip, iq_knee, iqd_hip, iqd_knee, iqdd_hip, iqdd_knee, ix, iy = self._y_at
+        y[iq_hip] = q_hip
+        y[iq_knee] = q_knee
+        y[iqd_hip] = qd_hip
+        y[iqd_knee] = qd_knee
+        y[iqdd_hip] = qdd_hip
+        y[iqdd_knee] = qdd_knee
+        y[ix], y[iy] = core.ankle(q_hip, q_knee)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:
         self._write((t_ns + dt_ns) * 1e-9)

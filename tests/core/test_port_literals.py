@@ -21,6 +21,7 @@ CONVERTED = (
     "plant/model.py",
     "plant/params.py",
     "plant/__init__.py",
+    "human_leg.py",
 )
 
 
