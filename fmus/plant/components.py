@@ -156,7 +156,7 @@ class _LegPlantComponent(Component):
             y[icn] = -fcx * ty + fcy * tx
             y[icx] = fcx
             y[icy] = fcy
-            # the human tree's coordinates (after the robot's): thigh absolute, knee relative with Exudyn's sign
+            # the human tree's coordinates follow the robot's; its knee coordinate is minus the conventions' angle
             y[iqh] = x[m]
             y[iqk] = -x[m + 1]
             y[iwh] = v[m]

@@ -26,8 +26,8 @@ def _plant_ports(robot_name: str, sides: tuple[str, ...], human: bool) -> tuple:
     ports = []
     for sfx in sides:
         for j in ("hip", "knee"):
-            ports.append(inp(f"tau_{j}{sfx}", "N.m", 0.0, f"motor torque command, {j}{sfx} (saturated at the effort limit)",
-                             group=f"tau{sfx}"))
+            ports.append(inp(f"tau_{j}{sfx}", "N.m", 0.0,
+                             f"motor torque command, {j}{sfx} (saturated at the effort limit)", group=f"tau{sfx}"))
         if human:
             for j in ("hip", "knee"):
                 ports.append(inp(f"tau_human_{j}{sfx}", "N.m", 0.0, f"human muscle torque on the human {j}{sfx}",
