@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-import pytest
 
 _HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("port_literals", _HERE / "port_literals.py")
@@ -13,27 +12,6 @@ port_literals = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(port_literals)
 
 FMUS = port_literals.ROOT / "fmus"
-#: shells already converted to the port maps: they must stay at zero
-CONVERTED = (
-    "examples.py",
-    "assistance/hybrid.py",
-    "assistance/tracking.py",
-    "assistance/supervisor.py",
-    "assistance/tdmaccs.py",
-    "interaction/__init__.py",
-    "interaction/admittance.py",
-    "interaction/base.py",
-    "interaction/desired.py",
-    "interaction/gate.py",
-    "interaction/htda.py",
-    "interaction/tda.py",
-    "interaction/virtual_force.py",
-    "probes.py",
-    "references.py",
-    "sensing.py",
-)
-
-
 def test_the_finder_sees_literals_and_aliases(tmp_path):
     src = tmp_path / "shell.py"
     src.write_text(
@@ -49,14 +27,6 @@ def test_the_finder_sees_literals_and_aliases(tmp_path):
     assert texts == ["y[0]", "w[1]", "self.u[-1]", "y[j + 1]", "self.y[:]"]
 
 
-@pytest.mark.parametrize("module", CONVERTED)
-def test_converted_shells_use_port_names(module):
-    path = FMUS / module
-    assert path.is_file(), f"{path}: converted module not found"
-    assert port_literals.literal_subscripts(path) == []
-
-
-@pytest.mark.xfail(strict=False, reason="190 positional port subscripts left in fmus/ on 2026-12-18, to convert")
 def test_no_shell_indexes_ports_by_position():
     found = port_literals.scan([FMUS])
     listing = "; ".join(f"{p.relative_to(FMUS)}: {len(h)}" for p, h in found.items())
