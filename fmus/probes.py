@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import math
 
+from controllers.twolink import ankle_jacobian
 from cosim.component import Component
 from cosim.errors import ParameterError
 from cosim.ports import inp, out, par
+
+from .robots.ports import robot_link_ports
 
 __all__ = ["ConstraintTorque"]
 
@@ -48,8 +51,7 @@ class ConstraintTorque(Component):
         out("tau_n_hip", "N.m", 0.0, "hip component of J^T F_n"),
         out("tau_n_knee", "N.m", 0.0, "knee component of J^T F_n"),
         out("tau_n", "N.m", 0.0, "norm of J^T F_n"),
-        par("thigh_length", "m", 0.39, "robot thigh length L1", min=1e-3),
-        par("shank_length", "m", 0.464, "robot shank length L2", min=1e-3),
+        *robot_link_ports("llrr2", lengths_only=True),
     )
     PERIOD_NS = 1_250_000
     _INPUTS = ("q_hip", "q_knee", "F_n_x", "F_n_y")
@@ -65,12 +67,9 @@ class ConstraintTorque(Component):
     def _compute(self) -> None:
         u, y = self.u, self.y
         q1, q2, fx, fy = u[0], u[1], u[2], u[3]
-        t2 = q1 - q2
-        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(t2), math.sin(t2)
-        l1, l2 = self._l1, self._l2
-        # J = [[L1 c1 + L2 c2, -L2 c2], [L1 s1 + L2 s2, -L2 s2]]; tau = J^T F (Yang 2024, eq. 23, ERRATA)
-        th = (l1 * c1 + l2 * c2) * fx + (l1 * s1 + l2 * s2) * fy
-        tk = -l2 * c2 * fx - l2 * s2 * fy
+        j11, j12, j21, j22 = ankle_jacobian(self._l1, self._l2, q1, q2)
+        th = j11 * fx + j21 * fy  # tau = J^T F (Yang 2024, eq. 23, ERRATA)
+        tk = j12 * fx + j22 * fy
         y[0], y[1], y[2] = th, tk, math.hypot(th, tk)
 
     def _do_step(self, t_ns: int, dt_ns: int) -> None:

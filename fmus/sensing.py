@@ -8,6 +8,8 @@ from controllers.interaction_sensing import CuffGeometry, interaction_from_cuff_
 from cosim.component import Component
 from cosim.ports import inp, out, par
 
+from .robots.ports import robot_link_ports
+
 __all__ = ["CuffInteraction"]
 
 
@@ -47,8 +49,7 @@ class CuffInteraction(Component):
         out("F_int_x", "N", 0.0, "ankle-equivalent interaction force x in H"),
         out("F_int_y", "N", 0.0, "ankle-equivalent interaction force y in H"),
         out("F_int", "N", 0.0, "magnitude of the ankle-equivalent interaction force"),
-        par("thigh_length", "m", 0.390, "robot thigh length L1", min=1e-3),
-        par("shank_length", "m", 0.464, "robot shank length L2", min=1e-3),
+        *robot_link_ports("llrr2", lengths_only=True),
         par("cuff_thigh_position", "m", 0.2, "thigh cuff distance from the hip", min=0.0),
         par("cuff_calf_position", "m", 0.2, "calf cuff distance from the knee", min=0.0),
         par("damping", "m", 0.02, "damped-least-squares lambda", min=0.0),

@@ -13,6 +13,8 @@ from cosim.component import Component
 from cosim.errors import ParameterError
 from cosim.ports import PortType, inp, par
 
+from ..robots.ports import robot_link_ports
+
 __all__ = ["ASSISTANCE_PERIOD_NS", "SWING_PORTS", "swing_edges"]
 
 ASSISTANCE_PERIOD_NS = 1_250_000  # 800 Hz
@@ -25,17 +27,9 @@ _JOINT_STATE = (
     inp("qd_knee", "rad/s", 0.0, "measured knee velocity"),
 )
 
-# Zhou 2021, Table I; inertias about the proximal joints as in the llrr2 URDF
-# (see controllers.twolink for why)
-_LINKS = (
-    par("thigh_mass", "kg", 2.582, "thigh link mass", min=1e-6),
-    par("thigh_length", "m", 0.390, "thigh length (hip to knee)", min=1e-6),
-    par("thigh_com", "m", 0.328, "thigh COM distance from the hip", min=0.0),
-    par("thigh_inertia", "kg.m2", 0.307, "thigh inertia (about the hip unless inertia_about_joint is off)", min=0.0),
-    par("shank_mass", "kg", 3.192, "shank (calf) link mass", min=1e-6),
-    par("shank_length", "m", 0.464, "shank length (knee to ankle)", min=1e-6),
-    par("shank_com", "m", 0.355, "shank COM distance from the knee", min=0.0),
-    par("shank_inertia", "kg.m2", 0.446, "shank inertia (about the knee unless inertia_about_joint is off)", min=0.0),
+# the llrr2 URDF's link data (Zhou 2021, Table I), inertias about the proximal
+# joints (see controllers.twolink for why) unless inertia_about_joint is off
+_LINKS = robot_link_ports("llrr2") + (
     par("inertia_about_joint", "1", True, "link inertias are about the proximal joints (else the COMs)",
         type=PortType.BOOLEAN),
 )

@@ -9,11 +9,12 @@ import numpy as np
 from controllers.dmp import ReferenceGait, RhythmicDMP, RhythmicDMPParameters, dead_zone
 from controllers.errors import ControllerParameterError
 from controllers.regulator import MultiModalRegulator, RegulatorParameters
-from controllers.twolink import TwoLinkModel, TwoLinkParameters
+from controllers.twolink import TwoLinkModel, TwoLinkParameters, ankle_point_jacobian
 from cosim.component import Component
 from cosim.errors import ParameterError
 from cosim.ports import PortType, inp, out, par
 
+from ..robots.ports import robot_link_ports
 from .common import _LINKS, ASSISTANCE_PERIOD_NS, _core_error, _link_parameters
 
 __all__ = ["DMPGaitGenerator", "DMPTorqueEstimator", "Regulator", "InteractionArming", "interaction_free_torque"]
@@ -88,8 +89,7 @@ class DMPGaitGenerator(Component):
         par("goal_hip", "rad", 0.0, "goal hip angle (if not the mean)"),
         par("goal_knee", "rad", 0.0, "goal knee angle (if not the mean)"),
         par("phase0", "rad", 0.0, "initial phase", min=0.0, max=2 * math.pi),
-        par("thigh_length", "m", 0.390, "thigh length", min=1e-6),
-        par("shank_length", "m", 0.464, "shank length", min=1e-6),
+        *robot_link_ports("llrr2", lengths_only=True),
     )
     PERIOD_NS = ASSISTANCE_PERIOD_NS
     CAN_SAVE_STATE = True
@@ -119,13 +119,11 @@ class DMPGaitGenerator(Component):
         y[0], y[1] = q0, q1 = q.tolist()
         y[2], y[3] = qd.tolist()
         y[4], y[5] = dmp.acceleration_floats(st)
-        # TwoLinkModel.ankle_position in Python floats (the same expressions); the Jacobian
-        # product stays a numpy matmul (BLAS may fuse its multiply-adds)
+        # ankle point and Jacobian in Python floats; the Jacobian product stays a numpy
+        # matmul (BLAS may fuse its multiply-adds)
         L1, L2 = self._links
-        t2 = q0 - q1
-        c1, s1, c2, s2 = math.cos(q0), math.sin(q0), math.cos(t2), math.sin(t2)
-        y[6], y[7] = L1 * s1 + L2 * s2, -L1 * c1 - L2 * c2
-        jac = np.array([[L1 * c1 + L2 * c2, -L2 * c2], [L1 * s1 + L2 * s2, -L2 * s2]])  # TwoLinkModel.ankle_jacobian
+        y[6], y[7], j11, j12, j21, j22 = ankle_point_jacobian(L1, L2, q0, q1)
+        jac = np.array([[j11, j12], [j21, j22]])
         y[8], y[9] = (jac @ qd).tolist()
         y[10] = st.phi
         y[11] = st.r

@@ -14,6 +14,7 @@ from controllers.htda import (
 )
 from cosim.ports import PortType, out, par
 
+from ..robots.ports import robot_link_ports
 from .base import _SAMPLES_PER_UPDATE, _TASK_FEEDTHROUGH, _TASK_IO, _DeviationComponent
 from .tda import _window_ns
 
@@ -69,14 +70,12 @@ class HTDATask(_DeviationComponent):
         0 (default): the global VDA deformation is permanent, as in the paper;
         T_p > 0 lets it fade as exp(-t / T_p) (not in the paper: with a biased
         force the permanent part otherwise grows without bound).
-    thigh_length, shank_length : parameter [m]
-    thigh_mass, shank_mass : parameter [kg]
-    thigh_com, shank_com : parameter [m]
-    thigh_inertia, shank_inertia : parameter [kg.m2]
-        Robot link data for the model terms of eq. 13 (about the COM).
+    thigh_mass, thigh_length, thigh_com, thigh_inertia : parameter [kg], [m], [m], [kg.m2]
+    shank_mass, shank_length, shank_com, shank_inertia : parameter [kg], [m], [m], [kg.m2]
+        Robot link data for the model terms of eq. 13, inertias about the
+        COMs; defaults from the llrr2 URDF (:func:`fmus.robots.ports.robot_link_ports`).
     """
 
-    _default_model = PlanarLegModel()
     PORTS = _TASK_IO + (
         out("mu", "1/kg", 1.0, "current PDA gain mu"),
         out("mu_m", "1/(kg.s)", 1.0, "current VDA gain mu_m"),
@@ -95,14 +94,7 @@ class HTDATask(_DeviationComponent):
         par("stiffness_normal", "N/m", 20000.0, "K_mu: normal force decrease per metre of deformation", min=0.0),
         par("stiffness_tangential", "N.s/m", 20000.0, "K_mu_m: tangential force decrease per m/s", min=0.0),
         par("permanent_time_constant", "s", 0.0, "fading of the global (VDA) deformation; 0 = permanent", min=0.0),
-        par("thigh_length", "m", _default_model.thigh_length, "robot thigh length L1", min=1e-3),
-        par("shank_length", "m", _default_model.shank_length, "robot shank length L2", min=1e-3),
-        par("thigh_mass", "kg", _default_model.thigh_mass, "robot thigh mass", min=1e-6),
-        par("shank_mass", "kg", _default_model.shank_mass, "robot shank mass", min=1e-6),
-        par("thigh_com", "m", _default_model.thigh_com, "hip to thigh COM distance", min=0.0),
-        par("shank_com", "m", _default_model.shank_com, "knee to shank COM distance", min=0.0),
-        par("thigh_inertia", "kg.m2", _default_model.thigh_inertia, "thigh inertia about its COM", min=0.0),
-        par("shank_inertia", "kg.m2", _default_model.shank_inertia, "shank inertia about its COM", min=0.0),
+        *robot_link_ports("llrr2", inertia_about="com"),
     )
     FEEDTHROUGH = _TASK_FEEDTHROUGH
 

@@ -145,3 +145,36 @@ def test_plant_urdf_messages_are_one_line():
     with pytest.raises(URDFError) as info:
         parse_urdf("<robot name='x'><link name='a'/><link", source="bad.urdf")
     assert re.fullmatch(r"[^\n]+", str(info.value))
+
+
+def test_robot_link_ports_defaults_are_the_urdf():
+    from fmus.robots.ports import robot_link_ports
+
+    d = two_link_data("llrr2")
+    joint = {p.name: p.start for p in robot_link_ports("llrr2")}
+    assert joint == {"thigh_mass": d.m1, "thigh_length": d.L1, "thigh_com": d.lc1, "thigh_inertia": d.I1,
+                     "shank_mass": d.m2, "shank_length": d.L2, "shank_com": d.lc2, "shank_inertia": d.I2}
+    com = {p.name: p.start for p in robot_link_ports("llrr2", inertia_about="com")}
+    assert (com["thigh_inertia"], com["shank_inertia"]) == d.inertia_com
+    assert [p.name for p in robot_link_ports("wllrr4", "_l", lengths_only=True)] == ["thigh_length", "shank_length"]
+    assert [p.start for p in robot_link_ports("wllrr4", "_l", lengths_only=True)] == [0.4, 0.42]
+    with pytest.raises(ParameterError, match="inertia_about = 'hip' must be 'joint' or 'com'"):
+        robot_link_ports("llrr2", inertia_about="hip")
+
+
+def test_every_component_with_robot_links_defaults_to_the_urdf():
+    # one source: the link parameters of the shells are the URDF's (today's numbers, bit for bit)
+    from fmus.assistance import DMPGaitGenerator, HybridController
+    from fmus.interaction import HTDATask
+    from fmus.probes import ConstraintTorque
+    from fmus.sensing import CuffInteraction
+
+    d = two_link_data("llrr2")
+    for cls in (HybridController, HTDATask, CuffInteraction, ConstraintTorque, DMPGaitGenerator):
+        start = {p.name: p.start for p in cls.PORTS}
+        assert (start["thigh_length"], start["shank_length"]) == (0.390, 0.464) == (d.L1, d.L2), cls.__name__
+    hybrid = {p.name: p.start for p in HybridController.PORTS}
+    assert [hybrid[k] for k in ("thigh_mass", "thigh_com", "thigh_inertia", "shank_mass", "shank_com",
+                                "shank_inertia")] == [2.582, 0.328, 0.307, 3.192, 0.355, 0.446]
+    htda = {p.name: p.start for p in HTDATask.PORTS}
+    assert (htda["thigh_inertia"], htda["shank_inertia"]) == (0.307 - 2.582 * 0.328**2, 0.446 - 3.192 * 0.355**2)
