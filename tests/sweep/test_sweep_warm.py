@@ -17,7 +17,7 @@ def test_component_modules_of_a_scenario():
 def test_component_modules_follow_names_and_module_class_specs():
     mods = component_modules(SCENARIOS / "yang2024-obstacle.toml", variant="htda")
     assert mods == ("fmus.plant.components", "fmus.human_leg", "fmus.assistance.tdmaccs", "fmus.sensing",
-                    "fmus.interaction.htda", "fmus.interaction", "fmus.assistance.hybrid",
+                    "fmus.interaction.htda", "fmus.interaction.gate", "fmus.assistance.hybrid",
                     "fmus.assistance.supervisor", "fmus.probes")
 
 
