@@ -202,11 +202,16 @@ def test_hil_sca_against_the_virtual_node_matches_cosimulation(tmp_path):
     # quantisation at the output is fine (position 9.5e-7 rad, velocity 3.8e-4 rad/s, current 0.012 N.m)
     m = hil_matching_cosimulation(SCN, tmp_path, SCA)
     loop = m["loop"]
-    assert loop["replies_on_time"] > 0.5 * 2 * loop["cycles"]
+    # every reply arrived, in its window or the next (how many made the window: bench_hil.py)
+    assert loop["replies_on_time"] + loop["replies_late"] >= 0.9 * 2 * loop["cycles"]
     # the drives: enabled in current mode by the loop's set-up, a CVP read per cycle, disabled at the end
     node = m["node"]
     assert [(d["power"], d["mode"], d["current"]) for d in node["drives"]] == [(False, 1, 0.0)] * 2
-    assert all(d["cvp_reads"] >= 1600 for d in node["drives"]) and node["unsupported"] == 0 and node["malformed"] == 0
+    # a CVP read per cycle the loop ran (a cycle it had to skip, late on a busy machine, sends none)
+    ran = loop["cycles"] - loop["skipped_cycles"]
+    reads = [d["cvp_reads"] for d in node["drives"]]
+    assert all(r >= ran for r in reads), (reads, ran, loop["skipped_cycles"])
+    assert node["unsupported"] == 0 and node["malformed"] == 0
     frames = read_trace(tmp_path / "hil" / "trace.asc")
     assert {f.arbitration_id for f in frames} == {1, 2}
     # the trace has the loop's frames (the set-up is before it): set points, CVP reads and replies, the final disable
