@@ -159,15 +159,16 @@ def test_hil_cia402_against_the_virtual_node_matches_cosimulation(tmp_path):
     # quantisation is finer (1e-4 rad, 0.02 N.m): measured here 0.12 deg RMS, 0.24 deg peak
     m = hil_matching_cosimulation(SCN, tmp_path, CIA402)
     loop = m["loop"]
-    counts = {k: loop.get(k) for k in ("cycles", "replies_on_time", "replies_late", "replies_missing")}
+    counts = {k: loop.get(k) for k in ("cycles", "skipped_cycles", "replies_on_time", "replies_late", "replies_missing")}
+    ran = loop["cycles"] - loop["skipped_cycles"]  # a cycle the loop had to skip (late) sends no SYNC
     drives = m["node"]["drives"]
     info = (counts, [(d["sync_count"], d["emcy_sent"], d["state"]) for d in drives])
     # every reply arrived, in its cycle's receive window or the next one; how many made the window is
     # a wall-clock measure of this machine (bench_hil.py --protocols reports it), not a test verdict
-    assert loop["replies_on_time"] + loop["replies_late"] >= 2 * loop["cycles"] - 4, info
-    # the drives: one SYNC per cycle (and the startup's), no EMCY, quick stop at the end
+    assert loop["replies_on_time"] + loop["replies_late"] >= 2 * ran - 4, info
+    # the drives: one SYNC per cycle the loop ran, no EMCY, quick stop at the end
     drives = m["node"]["drives"]
     assert [d["state"] for d in drives] == ["QUICK STOP ACTIVE"] * 2
-    assert all(d["sync_count"] >= 1600 and d["emcy_sent"] == 0 for d in drives), info
+    assert all(d["sync_count"] >= ran and d["emcy_sent"] == 0 for d in drives), info
     ids = {f.arbitration_id for f in read_trace(tmp_path / "hil" / "trace.asc")}
     assert ids >= {0x080, 0x181, 0x182, 0x201, 0x202, 0x281, 0x282}
