@@ -133,7 +133,7 @@ def cmd_info(args) -> int:
 
     target = args.target
     if target is None:
-        print("built-in components:")
+        print("components by name (the cosim.components entry points of the installed packages):")
         for name, tgt in sorted(known_components().items()):
             print(f"  {name:24s} {tgt}")
         return 0
