@@ -97,6 +97,11 @@ class Port:
     group : str
         Name of the port group the port belongs to (``""`` for none); set by
         :func:`inp_group`, :func:`out_group` and :func:`par_group`.
+    fact : str
+        For a parameter: the physical fact it holds, ``"<table>.<key>"``
+        (``"gait.period"``, ``"subject.mass"``, ``"robot.thigh_length"``); a
+        scenario's ``[<table>]`` table then sets every such parameter of every
+        component at once (docs/scenarios.md). ``""`` for none.
     """
 
     name: str
@@ -108,12 +113,15 @@ class Port:
     max: float | None = None
     type: PortType = PortType.REAL
     group: str = ""
+    fact: str = ""
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():
             raise ComponentError(f"port name {self.name!r} is not an identifier")
         if self.group and not self.group.isidentifier():
             raise ComponentError(f"port {self.name}: group name {self.group!r} is not an identifier")
+        if self.fact and (self.causality != "parameter" or not all(x.isidentifier() for x in self.fact.split(".")) or self.fact.count(".") != 1):
+            raise ComponentError(f"port {self.name}: fact {self.fact!r} must be '<table>.<key>' on a parameter")
         object.__setattr__(self, "causality", Causality(self.causality))
         object.__setattr__(self, "type", PortType(self.type))
         object.__setattr__(self, "unit", canonical_unit(self.unit))

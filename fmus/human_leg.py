@@ -47,9 +47,10 @@ _INT = PortType.INTEGER
 
 def _body_ports():
     return (
-        par("height", "m", 1.75, "body height (ignored when subject >= 0)", min=1.2, max=2.2),
-        par("mass", "kg", 70.0, "body mass (ignored when subject >= 0)", min=25.0, max=200.0),
-        par("subject", "1", -1, "-1 custom, 0..5 = HP#1..HP#4, SS#1, SS#2 (TD-MACCS Table I)", min=-1, max=5, type=_INT),
+        par("height", "m", 1.75, "body height (ignored when subject >= 0)", min=1.2, max=2.2, fact="subject.height"),
+        par("mass", "kg", 70.0, "body mass (ignored when subject >= 0)", min=25.0, max=200.0, fact="subject.mass"),
+        par("subject", "1", -1, "-1 custom, 0..5 = HP#1..HP#4, SS#1, SS#2 (TD-MACCS Table I)", min=-1, max=5, type=_INT,
+            fact="subject.preset"),
     )
 
 
@@ -72,7 +73,7 @@ def _impairment_ports():
 def _intention_ports():
     return (
         par("intention_kind", "1", 0, "0 normal gait, 1 obstacle, 2 step length change", min=0, max=2, type=_INT),
-        par("stride_period", "s", 1.885, "gait cycle duration (cadence)", min=0.5, max=10.0),
+        par("stride_period", "s", 1.885, "gait cycle duration (cadence)", min=0.5, max=10.0, fact="gait.period"),
         par("obstacle_height", "m", 0.15, "obstacle height (HTDA Exp. 1: 0.15 m)", min=0.0, max=0.5),
         par("obstacle_clearance", "m", 0.02, "foot lift above the obstacle height", min=0.0, max=0.2),
         par("obstacle_x", "m", 0.10, "ankle x in the hip frame where the foot is highest", min=-1.0, max=1.0),

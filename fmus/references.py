@@ -50,7 +50,7 @@ class SineGaitReference(Component):
         out("q_ref_knee", "rad", 0.0, "reference knee angle", group="q_ref"),
         out("qd_ref_hip", "rad/s", 0.0, "reference hip velocity", group="qd_ref"),
         out("qd_ref_knee", "rad/s", 0.0, "reference knee velocity", group="qd_ref"),
-        par("stride_period", "s", 1.885, "gait cycle duration T", min=0.1, max=20.0),
+        par("stride_period", "s", 1.885, "gait cycle duration T", min=0.1, max=20.0, fact="gait.period"),
         par("phase_offset", "1", 0.0, "gait phase at t = 0", min=0.0, max=0.999),
         par("harmonics", "1", 6, "Fourier harmonics kept (1..6)", min=1, max=6, type=PortType.INTEGER),
     )

@@ -63,7 +63,10 @@ from .compose import flatten as _flatten
 
 __all__ = ["Scenario", "ComponentSpec", "RecordSpec", "load_scenario", "parse_scenario", "apply_overrides", "EDGE_UNITS"]
 
-TOP_KEYS = {"scenario", "components", "connections", "inputs", "stimuli", "record", "metrics", "criteria", "variants", "repeat", "sweep", "hil", "report"}
+#: Tables of physical facts shared by components: ``[gait] period = 1.885`` sets every
+#: parameter declared with ``fact="gait.period"`` in every component (see _fill_facts).
+FACT_TABLES = ("robot", "subject", "gait")
+TOP_KEYS = {"scenario", "components", "connections", "inputs", "stimuli", "record", "metrics", "criteria", "variants", "repeat", "sweep", "hil", "report", *FACT_TABLES}
 SCENARIO_KEYS = {"name", "description", "stop_time", "method", "seed", "paper"}
 COMPONENT_KEYS = {"type", "period", "rate_hz", "parameters", "parameters_by_type", "fmu", "description"}
 RECORD_KEYS = {"signals", "interval", "format"}
@@ -286,6 +289,7 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         if not isinstance(fmu, bool):
             raise ScenarioError(f"{_where(src, key + '.fmu')} = {fmu!r}: expected true or false")
         components.append(ComponentSpec(cname, ctype, period_ns, params, fmu))
+    _fill_facts(raw, components, src, prov)
 
     conns = []
     craw = raw.get("connections", [])
@@ -363,3 +367,62 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         provenance=prov,
         files=tuple(composed.files),
     )
+
+
+def _fill_facts(raw: dict, components: list[ComponentSpec], src: str, prov: dict[str, str]) -> None:
+    """Set each component parameter that holds a fact of a ``[robot]``/``[subject]``/``[gait]`` table.
+
+    ``[gait] period = 1.885`` sets every parameter declared with ``fact="gait.period"``
+    (the person's stride period, the hybrid's gait period, ...) in every component whose
+    class declares one, so the fact is written once. A parameter the file sets itself
+    keeps its value (the explicit one wins); the provenance of a filled parameter names
+    the table. A foreign FMU declares no facts and is not filled. A fact that no
+    component of the scenario holds is an error naming the known ones.
+    """
+    facts: dict[str, tuple[ParamValue, str]] = {}
+    for table in FACT_TABLES:
+        tab = raw.get(table)
+        if tab is None:
+            continue
+        if not isinstance(tab, dict):
+            raise ScenarioError(f"{_where(src, table)}: expected a table of facts (key = value)")
+        for fkey, fval in tab.items():
+            where = f"{table}.{fkey}"
+            if isinstance(fval, dict):
+                _check_keys(fval, {"value", "unit"}, src, where)
+                if "value" not in fval:
+                    raise ScenarioError(f"{_where(src, where)}: a table value needs 'value' (and 'unit')")
+                pv = ParamValue(fval["value"], fval.get("unit"))
+            else:
+                pv = ParamValue(fval)
+            if isinstance(pv.value, bool) or not isinstance(pv.value, (int, float)):
+                raise ScenarioError(f"{_where(src, where)} = {pv.value!r}: expected a number")
+            facts[where] = (pv, prov.get(where, src))
+    if not facts:
+        return
+    from ..registry import is_fmu_spec, resolve_class
+
+    used: set[str] = set()
+    known: set[str] = set()
+    for spec in components:
+        if is_fmu_spec(spec.type):
+            continue
+        cls = resolve_class(spec.type, what=f"{_where(src, 'components.' + spec.name)}.type")
+        for port in cls.describe().parameters:
+            if not port.fact:
+                continue
+            known.add(port.fact)
+            if port.fact in facts and port.name not in spec.parameters:
+                pv, origin = facts[port.fact]
+                spec.parameters[port.name] = pv
+                table, _, fkey = port.fact.partition(".")
+                prov[f"components.{spec.name}.parameters.{port.name}"] = f"[{table}] {fkey} ({origin})"
+            if port.fact in facts:
+                used.add(port.fact)
+    for fact in facts:
+        if fact not in used:
+            held = ", ".join(sorted(known)) or "(none)"
+            raise ScenarioError(
+                f"{_where(src, fact)}: no component of this scenario has a parameter for the fact {fact}; "
+                f"facts its components hold: {held}"
+            )

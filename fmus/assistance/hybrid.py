@@ -180,7 +180,7 @@ class HybridController(Component):
         par("swing_only", "1", False, "fields in the swing phase only (robot follows in stance)",
             type=PortType.BOOLEAN),
         *SWING_PORTS,
-        par("gait_period", "s", 1.2, "duration of the reference gait cycle", min=1e-3),
+        par("gait_period", "s", 1.2, "duration of the reference gait cycle", min=1e-3, fact="gait.period"),
         par("path_samples", "1", 200, "samples of the reference path", min=3, type=PortType.INTEGER),
         par("search_window", "1", 10, "half-width of the local nearest-point search", min=1, type=PortType.INTEGER),
         par("fallback_distance", "m", 0.05, "local results farther than this search globally", min=1e-9),

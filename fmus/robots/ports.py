@@ -48,8 +48,10 @@ def robot_link_ports(
     """
     d = two_link_data(robot, side)
     length = (
-        par("thigh_length", "m", d.L1, f"robot thigh length L1, hip to knee ({robot} URDF)", min=1e-6),
-        par("shank_length", "m", d.L2, f"robot shank (calf) length L2, knee to ankle ({robot} URDF)", min=1e-6),
+        par("thigh_length", "m", d.L1, f"robot thigh length L1, hip to knee ({robot} URDF)", min=1e-6,
+            fact="robot.thigh_length"),
+        par("shank_length", "m", d.L2, f"robot shank (calf) length L2, knee to ankle ({robot} URDF)", min=1e-6,
+            fact="robot.shank_length"),
     )
     if lengths_only:
         return length

@@ -92,7 +92,10 @@ def test_yang_scenarios_extend_one_base():
     # the system comes from the base: every gain of the interaction layer, the hybrid, the gate
     for scn in (obstacle, step):
         srcs = {k: s for k, s in scn.provenance.items() if k.startswith(("components.assist.", "components.interaction.", "components.gate.", "variants.", "connections"))}
-        assert srcs and set(srcs.values()) == {base}, scn.name
+        assert srcs and set(srcs.values()) <= {base, f"[gait] period ({base})"}, scn.name
+        # the gait period is written once, in the base's [gait] table, for the person and the hybrid
+        assert scn.provenance["components.assist.parameters.gait_period"] == f"[gait] period ({base})"
+        assert scn.provenance["components.person.parameters.stride_period"] == f"[gait] period ({base})"
     # the calibration's reasoning lives in one document the files point to
     for f in ("base/yang2024.toml", "yang2024-obstacle.toml", "yang2024-step-length.toml"):
         assert "docs/yang2024-calibration.md" in (SCENARIOS / f).read_text(), f
