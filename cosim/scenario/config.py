@@ -275,10 +275,7 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
         for pname, pval in ptab.items():
             pkey = f"{key}.parameters.{pname}"
             if isinstance(pval, dict):
-                _check_keys(pval, {"value", "unit"}, src, pkey)
-                if "value" not in pval:
-                    raise ScenarioError(f"{_where(src, pkey)}: a table value needs 'value' (and 'unit')")
-                params[pname] = ParamValue(pval["value"], pval.get("unit"))
+                params[pname] = _table_value(pval, src, pkey)
             else:
                 base, _, suffix = pname.rpartition("_")
                 if base and suffix in SUFFIX_UNITS:
@@ -369,6 +366,14 @@ def parse_scenario(raw: dict, path: Path | None = None, overrides: dict[str, Any
     )
 
 
+def _table_value(table: dict, src: str, key: str) -> ParamValue:
+    """A ``{ value = ..., unit = "..." }`` table of a scenario file as a :class:`ParamValue`."""
+    _check_keys(table, {"value", "unit"}, src, key)
+    if "value" not in table:
+        raise ScenarioError(f"{_where(src, key)}: a table value needs 'value' (and 'unit')")
+    return ParamValue(table["value"], table.get("unit"))
+
+
 def _fill_facts(raw: dict, components: list[ComponentSpec], src: str, prov: dict[str, str]) -> None:
     """Set each component parameter that holds a fact of a ``[robot]``/``[subject]``/``[gait]`` table.
 
@@ -388,13 +393,7 @@ def _fill_facts(raw: dict, components: list[ComponentSpec], src: str, prov: dict
             raise ScenarioError(f"{_where(src, table)}: expected a table of facts (key = value)")
         for fkey, fval in tab.items():
             where = f"{table}.{fkey}"
-            if isinstance(fval, dict):
-                _check_keys(fval, {"value", "unit"}, src, where)
-                if "value" not in fval:
-                    raise ScenarioError(f"{_where(src, where)}: a table value needs 'value' (and 'unit')")
-                pv = ParamValue(fval["value"], fval.get("unit"))
-            else:
-                pv = ParamValue(fval)
+            pv = _table_value(fval, src, where) if isinstance(fval, dict) else ParamValue(fval)
             if isinstance(pv.value, bool) or not isinstance(pv.value, (int, float)):
                 raise ScenarioError(f"{_where(src, where)} = {pv.value!r}: expected a number")
             facts[where] = (pv, prov.get(where, src))
@@ -412,13 +411,14 @@ def _fill_facts(raw: dict, components: list[ComponentSpec], src: str, prov: dict
             if not port.fact:
                 continue
             known.add(port.fact)
-            if port.fact in facts and port.name not in spec.parameters:
+            if port.fact not in facts:
+                continue
+            used.add(port.fact)
+            if port.name not in spec.parameters:  # a value the file sets itself wins
                 pv, origin = facts[port.fact]
                 spec.parameters[port.name] = pv
                 table, _, fkey = port.fact.partition(".")
                 prov[f"components.{spec.name}.parameters.{port.name}"] = f"[{table}] {fkey} ({origin})"
-            if port.fact in facts:
-                used.add(port.fact)
     for fact in facts:
         if fact not in used:
             held = ", ".join(sorted(known)) or "(none)"

@@ -47,6 +47,7 @@ RENAMED_TYPES = {
     "fmus.scenario_helpers_tdmaccs:InteractionArming": "interaction_arming",
     "fmus.scenario_helpers_tdmaccs:DesiredTrajectory": "desired_trajectory",
 }
+_OLD_TYPE = {new: old for old, new in RENAMED_TYPES.items()}
 
 
 def _as_named_before(value, key=None):
@@ -56,8 +57,7 @@ def _as_named_before(value, key=None):
     if isinstance(value, list):
         return [_as_named_before(v) for v in value]
     if key == "type" and isinstance(value, str):
-        old = {new: old for old, new in RENAMED_TYPES.items()}
-        return old.get(value, value)
+        return _OLD_TYPE.get(value, value)
     return value
 
 
