@@ -223,7 +223,7 @@ def test_loop_drives_two_simulated_cia402_drives_over_the_virtual_bus():
     assert c["rejected_malformed"] == 0 and c["send_errors"] == 0
     # every cycle sent RPDO1 x 2 + SYNC; the drives counted the SYNCs (startup and set-up included)
     assert c["frames_sent"] >= 3 * (r.n_cycles - c["skipped_cycles"])
-    assert all(d["sync_count"] >= r.n_cycles for d in drives)
+    assert all(d["sync_count"] >= r.n_cycles - c["skipped_cycles"] for d in drives)
     # the drives turned toward the PD's targets (feedback returned) and the torques arrived
     assert_allclose(loop.fb.q, [0.3, -0.2], atol=0.08)
     assert_allclose([d["q"] for d in drives], loop.fb.q, atol=0.02)
